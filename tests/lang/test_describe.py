@@ -1,0 +1,358 @@
+"""Task descriptions: minimal features, sentence hygiene, held-out words, purity, count."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from functools import cache
+
+import numpy as np
+import pytest
+
+from langpolicy.errors import InvalidInputError
+from langpolicy.lang.describe import (
+    FEATURE_SET_NAMES,
+    Description,
+    bowl_phrases,
+    count_reachable,
+    describe_pick,
+    describe_pour,
+    feature_set_name,
+    minimal_features,
+    pick_fills,
+    pour_fills,
+)
+from langpolicy.lang.templates import PICK_TEMPLATES, count_fills, pour_templates, render_all
+from langpolicy.lang.vocabulary import (
+    COLOR_WORDS,
+    HELDOUT_WORDS,
+    QUANTITY_WORDS,
+    SHAPE_WORDS,
+    SIZE_WORDS,
+)
+from langpolicy.sim.objects import OBJECT_CLASSES, ObjectClass, object_class
+
+WORD_RE = re.compile(r"^[a-z]+( [a-z]+)*$")
+
+
+def objs(*ids: str) -> list[ObjectClass]:
+    return [object_class(i) for i in ids]
+
+
+def rng(seed: int = 0) -> np.random.Generator:
+    return np.random.default_rng(seed)
+
+
+def random_scenes(seed: int, n: int) -> list[list[ObjectClass]]:
+    g = rng(seed)
+    return [
+        [OBJECT_CLASSES[int(i)] for i in g.choice(len(OBJECT_CLASSES), g.integers(2, 8), False)]
+        for _ in range(n)
+    ]
+
+
+def draws(seed: int, n: int, heldout: bool) -> list[Description]:
+    """Pick and pour descriptions over `n` random scenes."""
+    g = rng(seed)
+    out: list[Description] = []
+    for scene in random_scenes(seed + 1, n):
+        cups = [o.id for o in scene if o.kind == "cup"]
+        bowls = [o.id for o in scene if o.kind == "bowl"]
+        if cups:
+            out.append(describe_pick(scene, cups[int(g.integers(len(cups)))], g, heldout))
+        if bowls:
+            q = "some" if g.random() < 0.5 else "all"
+            out.append(describe_pour(scene, bowls[int(g.integers(len(bowls)))], q, g, heldout))  # type: ignore[arg-type]
+    return out
+
+
+def contains(text: str, phrase: str) -> bool:
+    return f" {phrase} " in f" {text} "
+
+
+# --- minimal features ----------------------------------------------------------------------
+
+
+def test_single_bowl_needs_no_feature() -> None:
+    scene = objs("bowl-small-round-red", "cup-red", "cup-blue")
+    assert minimal_features(scene, "bowl-small-round-red", rng()) == ()
+
+
+def test_single_cup_needs_no_feature_even_among_bowls_of_other_colors() -> None:
+    scene = objs("cup-red", "bowl-large-round-blue", "bowl-small-square-green")
+    assert minimal_features(scene, "cup-red", rng()) == ()
+
+
+def test_two_cups_are_told_apart_by_color() -> None:
+    scene = objs("cup-red", "cup-green", "bowl-large-round-red")
+    assert minimal_features(scene, "cup-red", rng()) == ("color",)
+
+
+def test_bowls_differing_only_in_color_need_color() -> None:
+    scene = objs("bowl-large-round-red", "bowl-large-round-blue", "cup-red")
+    assert minimal_features(scene, "bowl-large-round-red", rng()) == ("color",)
+
+
+def test_bowls_differing_only_in_size_or_shape_need_that_feature() -> None:
+    scene = objs("bowl-large-round-red", "bowl-small-round-red")
+    assert minimal_features(scene, "bowl-small-round-red", rng()) == ("size",)
+    scene = objs("bowl-large-round-red", "bowl-large-square-red")
+    assert minimal_features(scene, "bowl-large-square-red", rng()) == ("shape",)
+
+
+def test_color_and_size_together_when_neither_alone_identifies() -> None:
+    target = "bowl-small-round-red"
+    scene = objs(target, "bowl-large-round-red", "bowl-small-round-blue", "bowl-large-square-blue")
+    for seed in range(20):
+        assert minimal_features(scene, target, rng(seed)) == ("color", "size")
+
+
+def test_all_three_features_when_each_pair_is_ambiguous() -> None:
+    target = "bowl-small-round-red"
+    scene = objs(target, "bowl-large-round-red", "bowl-small-square-red", "bowl-small-round-blue")
+    assert minimal_features(scene, target, rng()) == ("color", "size", "shape")
+
+
+def test_ties_between_equally_small_sets_are_broken_at_random() -> None:
+    scene = objs("bowl-small-round-red", "bowl-large-round-blue")
+    picks = {minimal_features(scene, "bowl-small-round-red", rng(s)) for s in range(40)}
+    assert picks == {("color",), ("size",)}
+    scene = objs("bowl-small-round-red", "bowl-large-round-red", "bowl-small-square-blue")
+    picks = {minimal_features(scene, "bowl-small-round-red", rng(s)) for s in range(60)}
+    assert picks == {("color", "size"), ("size", "shape")}
+
+
+def test_feature_set_names_cover_all_subsets_in_canonical_order() -> None:
+    assert feature_set_name(()) == "none"
+    assert feature_set_name(["shape", "color"]) == "C+F"
+    assert feature_set_name(("color", "size", "shape")) == "C+S+F"
+    assert set(FEATURE_SET_NAMES) == {
+        feature_set_name(s)
+        for s in [
+            (),
+            ("color",),
+            ("size",),
+            ("shape",),
+            ("color", "size"),
+            ("color", "shape"),
+            ("size", "shape"),
+            ("color", "size", "shape"),
+        ]
+    }
+    with pytest.raises(InvalidInputError, match=r"'texture'.*'color'"):
+        feature_set_name(["texture"])
+
+
+def test_description_names_exactly_its_minimal_features() -> None:
+    words = {
+        "color": {w for c in COLOR_WORDS.values() for w in c.all_words},
+        "size": {w for c in SIZE_WORDS.values() for w in c.all_words},
+        "shape": {w for c in SHAPE_WORDS.values() for w in c.all_words},
+    }
+    letters = {"C": "color", "S": "size", "F": "shape"}
+    for d in draws(seed=11, n=400, heldout=False) + draws(seed=12, n=200, heldout=True):
+        named = set() if d.features == "none" else {letters[x] for x in d.features.split("+")}
+        tokens = set(d.text.split())
+        target = object_class(d.target).features()
+        for feature, vocab in words.items():
+            if feature in named:
+                own = {"color": COLOR_WORDS, "size": SIZE_WORDS, "shape": SHAPE_WORDS}[feature]
+                assert tokens & set(own[str(target[feature])].all_words), d
+            else:
+                assert not tokens & vocab, d
+
+
+def test_description_features_match_the_scene() -> None:
+    scene = objs("cup-red", "cup-blue", "bowl-large-round-red", "bowl-large-square-red")
+    pick = describe_pick(scene, "cup-blue", rng(1))
+    pour = describe_pour(scene, "bowl-large-square-red", "all", rng(1))
+    assert (pick.target, pick.features, pick.quantity) == ("cup-blue", "C", None)
+    assert (pour.target, pour.features, pour.quantity) == ("bowl-large-square-red", "F", "all")
+    only = describe_pour(objs("bowl-small-round-pink"), "bowl-small-round-pink", "some", rng())
+    assert only.features == "none" and only.quantity == "some"
+
+
+# --- sentences ------------------------------------------------------------------------------
+
+
+def test_sentences_are_short_lowercase_letters_and_spaces() -> None:
+    for heldout in (False, True):
+        for d in draws(seed=21, n=500, heldout=heldout):
+            assert WORD_RE.match(d.text), d.text
+            assert len(d.text.split()) <= 15, d.text
+
+
+def test_one_scene_gives_many_distinct_sentences() -> None:
+    scene = objs("cup-red", "cup-green", "bowl-small-round-red", "bowl-large-round-red")
+    g = rng(4)
+    picks = {describe_pick(scene, "cup-red", g).text for _ in range(500)}
+    pours = {describe_pour(scene, "bowl-small-round-red", "some", g).text for _ in range(500)}
+    assert len(picks) > 400 and len(pours) > 450
+
+
+def test_many_structures_are_used_for_each_subtask() -> None:
+    scene = objs("cup-red", "bowl-small-round-red")
+    g = rng(5)
+    picks = {describe_pick(scene, "cup-red", g).text for _ in range(3000)}
+    assert len({pick_owner()[s] for s in picks}) == len(PICK_TEMPLATES)
+    pours = {describe_pour(scene, "bowl-small-round-red", "all", g).text for _ in range(3000)}
+    fills = pour_fills("all")
+    slot_re = {k: "(" + "|".join(sorted(v)) + ")" for k, v in fills.items() if k != "bowl_phrase"}
+    slot_re["bowl_phrase"] = "(the [a-z ]+)"
+    structures = {
+        t.text
+        for t in pour_templates("all")
+        for s in pours
+        if re.fullmatch(t.text.format_map(slot_re), s)
+    }
+    assert len(structures) == len(pour_templates("all"))
+
+
+def test_some_and_all_sentences_use_their_own_quantity_words() -> None:
+    distinct = {
+        q: {t for w in c.all_words for t in w.split()} - {"a", "the", "of", "it", "its"}
+        for q, c in QUANTITY_WORDS.items()
+    }
+    for d in draws(seed=31, n=600, heldout=False):
+        if d.quantity is None:
+            continue
+        other = "all" if d.quantity == "some" else "some"
+        tokens = set(d.text.split())
+        assert not tokens & distinct[other], d.text
+        it_all = d.quantity == "all" and "all" in tokens
+        assert tokens & distinct[d.quantity] or it_all, d.text
+
+
+def test_no_heldout_word_appears_when_heldout_is_false() -> None:
+    for d in draws(seed=41, n=1500, heldout=False):
+        for word in HELDOUT_WORDS:
+            assert not contains(d.text, word), (word, d.text)
+
+
+def test_every_heldout_sentence_uses_a_heldout_word_and_all_of_them_appear() -> None:
+    seen: set[str] = set()
+    for d in draws(seed=51, n=1500, heldout=True):
+        found = {w for w in HELDOUT_WORDS if contains(d.text, w)}
+        assert found, d.text
+        seen |= found
+    assert seen == set(HELDOUT_WORDS)
+
+
+def test_same_seed_gives_the_same_description() -> None:
+    scene = objs("cup-red", "cup-green", "bowl-small-round-red", "bowl-large-square-blue")
+    for seed in range(20):
+        a = describe_pour(scene, "bowl-small-round-red", "all", rng(seed), heldout=seed % 2 == 0)
+        b = describe_pour(scene, "bowl-small-round-red", "all", rng(seed), heldout=seed % 2 == 0)
+        assert a == b
+        assert describe_pick(scene, "cup-red", rng(seed)) == describe_pick(
+            scene, "cup-red", rng(seed)
+        )
+
+
+def test_generator_leaves_global_random_state_alone() -> None:
+    np.random.seed(123)
+    expected = np.random.random()
+    np.random.seed(123)
+    scene = objs("cup-red", "cup-green", "bowl-small-round-red")
+    describe_pick(scene, "cup-red", rng())
+    describe_pour(scene, "bowl-small-round-red", "some", rng())
+    assert np.random.random() == expected
+
+
+# --- reachable descriptions -----------------------------------------------------------------
+
+
+@cache
+def pick_owner() -> dict[str, str]:
+    """Every reachable pick sentence -> the text of the template that renders it."""
+    fills = pick_fills()
+    return {s: t.text for t in PICK_TEMPLATES for s in render_all(t, fills)}
+
+
+def all_pick_sentences() -> set[str]:
+    return set(pick_owner())
+
+
+def test_at_least_100000_distinct_descriptions_are_reachable() -> None:
+    assert count_reachable() >= 100_000
+    assert count_reachable() == count_reachable("pick") + count_reachable("pour")
+    assert count_reachable(include_heldout=True) > count_reachable()
+
+
+def test_pick_count_equals_exhaustive_enumeration() -> None:
+    fills = pick_fills()
+    total = sum(len(list(render_all(t, fills))) for t in PICK_TEMPLATES)
+    assert count_reachable("pick") == len(pick_owner()) == total
+
+
+def test_generated_pick_sentences_are_among_the_enumerated_ones() -> None:
+    for d in draws(seed=61, n=400, heldout=False):
+        if d.quantity is None:
+            assert d.text in all_pick_sentences(), d.text
+
+
+def test_pour_count_is_exact_on_a_sample_of_bowl_phrases() -> None:
+    """Rendering is injective: sampled enumeration matches the counting formula."""
+    g = rng(7)
+    phrases = sorted(bowl_phrases(include_heldout=True))
+    listed = [p for p in phrases if " and " in p]  # the riskiest: "... that is small and red"
+    others = [p for p in phrases if " and " not in p]
+    sample = [listed[int(i)] for i in g.choice(len(listed), 40, replace=False)]
+    sample += [others[int(i)] for i in g.choice(len(others), 30, replace=False)]
+    for quantity in ("some", "all"):
+        fills = {**pour_fills(quantity, include_heldout=True), "bowl_phrase": frozenset(sample)}
+        templates = pour_templates(quantity)
+        texts = {s for t in templates for s in render_all(t, fills)}
+        assert len(texts) == sum(count_fills(t, fills) for t in templates)
+
+
+def test_generated_pour_sentences_use_enumerated_bowl_phrases() -> None:
+    phrases = bowl_phrases()
+    for d in draws(seed=71, n=300, heldout=False):
+        if d.quantity is not None:
+            words = d.text.split()
+            spans = {
+                " ".join(words[i:j])
+                for i in range(len(words))
+                for j in range(i + 1, len(words) + 1)
+            }
+            assert spans & phrases, d.text
+
+
+# --- bad inputs -------------------------------------------------------------------------------
+
+
+SCENE: Sequence[ObjectClass] = objs("cup-red", "bowl-small-round-red")
+
+
+def test_unknown_target_id_is_rejected_with_the_valid_ids() -> None:
+    with pytest.raises(InvalidInputError, match=r"'cup-purple'.*'cup-red', 'cup-green'"):
+        describe_pick(SCENE, "cup-purple", rng())
+    with pytest.raises(InvalidInputError, match=r"'bowl-x'.*'bowl-large-round-red'"):
+        describe_pour(SCENE, "bowl-x", "some", rng())
+
+
+def test_target_missing_from_the_scene_is_rejected() -> None:
+    with pytest.raises(InvalidInputError, match=r"'cup-blue' is not among.*'cup-red'"):
+        describe_pick(SCENE, "cup-blue", rng())
+    with pytest.raises(InvalidInputError, match=r"'bowl-large-round-red' is not among"):
+        minimal_features(SCENE, "bowl-large-round-red", rng())
+
+
+def test_target_of_the_wrong_kind_is_rejected() -> None:
+    with pytest.raises(ValueError, match=r"'bowl-small-round-red' is a bowl.*'cup-red'"):
+        describe_pick(SCENE, "bowl-small-round-red", rng())
+    with pytest.raises(ValueError, match=r"'cup-red' is a cup.*'bowl-large-round-red'"):
+        describe_pour(SCENE, "cup-red", "all", rng())
+
+
+def test_bad_quantity_is_rejected_with_the_options() -> None:
+    with pytest.raises(InvalidInputError, match=r"'half'.*'some', 'all'"):
+        describe_pour(SCENE, "bowl-small-round-red", "half", rng())  # type: ignore[arg-type]
+
+
+def test_duplicated_target_and_non_object_entries_are_rejected() -> None:
+    with pytest.raises(InvalidInputError, match="appears 2 times"):
+        describe_pick(objs("cup-red", "cup-red"), "cup-red", rng())
+    with pytest.raises(InvalidInputError, match="ObjectClass"):
+        describe_pick(["cup-red"], "cup-red", rng())  # type: ignore[list-item]
