@@ -27,8 +27,6 @@ from langpolicy.sim.world import World
 
 STREAM_VARIATION: Final[int] = 2
 STREAM_PUSH: Final[int] = 4
-MAX_SPEED: Final[float] = 50.0
-"""Any body faster than this (m/s or rad/s) means the physics blew up."""
 ACTION_LOW: Final[np.ndarray] = np.concatenate([JOINT_LOW, [0.0]])
 ACTION_HIGH: Final[np.ndarray] = np.concatenate([JOINT_HIGH, [1.0]])
 
@@ -139,9 +137,6 @@ class TabletopEnv(gym.Env[np.ndarray, np.ndarray]):
                     world.data.xfrc_applied[world.wrist_body] = 0.0
             else:
                 world.step()
-            if np.abs(world.data.qvel).max() > MAX_SPEED:
-                world.blown_up = True
-                raise PhysicsError(f"physics blow-up at t={world.data.time:.3f}s (speed)")
         except PhysicsError as err:
             self.status = "blowup"
             info = {"status": self.status, "error": str(err), "steps": self.steps}

@@ -16,6 +16,8 @@ from langpolicy.sim.robot import FINGER_OPEN, HOME_QPOS, JOINT_NAMES
 from langpolicy.sim.scene import Scene
 
 SETTLE_S: Final[float] = 0.15
+MAX_SPEED: Final[float] = 20.0
+"""A free body (m/s) or an arm joint (rad/s) faster than this means the physics blew up."""
 """Physics time run at reset so that particles and cups come to rest."""
 
 
@@ -72,6 +74,9 @@ class World:
                            dtype=np.int64)
             self.particle_bodies[cup.id] = ids
             self.particle_qpos_adr[cup.id] = m.jnt_qposadr[m.body_jntadr[ids]]
+        free = np.nonzero(m.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0]
+        lin = m.jnt_dofadr[free][:, None] + np.arange(3)
+        self._speed_dofs = np.concatenate([lin.ravel(), self.arm_dof_adr])
         self.gripper_command = 0.0
         self.blown_up = False
 
@@ -110,11 +115,16 @@ class World:
     def step(self, n_control_steps: int = 1) -> None:
         """Advance the physics by whole control steps; raises PhysicsError on a blow-up."""
         mujoco.mj_step(self.model, self.data, nstep=self.n_substeps * n_control_steps)
-        if not np.isfinite(self.data.qacc).all() or self.data.warning.number[
-            mujoco.mjtWarning.mjWARN_BADQACC
-        ] > 0:
+        d = self.data
+        if not np.isfinite(d.qacc).all() or d.warning.number[mujoco.mjtWarning.mjWARN_BADQACC] > 0:
             self.blown_up = True
-            raise PhysicsError(f"physics blow-up at t={self.data.time:.3f}s (NaN or bad qacc)")
+            raise PhysicsError(f"physics blow-up at t={d.time:.3f}s (NaN or bad qacc)")
+        speed = float(np.abs(d.qvel[self._speed_dofs]).max())
+        if speed > MAX_SPEED:
+            self.blown_up = True
+            raise PhysicsError(
+                f"physics blow-up at t={d.time:.3f}s: a body moves at {speed:.0f} m/s or rad/s"
+            )
 
     # --- readings --------------------------------------------------------------
     @property
