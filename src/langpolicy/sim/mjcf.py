@@ -205,7 +205,7 @@ def scene_xml(scene: Scene, physics: PhysicsConfig | None = None) -> str:
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{phys.timestep}" integrator="implicitfast" cone="elliptic"
           impratio="{phys.impratio}" solver="{phys.solver}" iterations="{phys.iterations}"
-          ls_iterations="10" tolerance="1e-7">
+          ls_iterations="10" tolerance="1e-7" noslip_iterations="4">
     <flag warmstart="enable"/>
   </option>
   <size memory="16M"/>

@@ -55,7 +55,7 @@ def robot_defaults_xml() -> str:
             condim="3" friction="0.8 0.01 0.001"/>
     </default>
     <default class="finger">
-      <joint type="slide" damping="5" armature="0.01" range="0 {FINGER_OPEN}"/>
+      <joint type="slide" damping="60" armature="0.05" range="0 {FINGER_OPEN}"/>
       <geom type="box" {_ROBOT_COLLIDE} rgba="0.15 0.15 0.17 1" condim="4"
             friction="1.5 0.02 0.002" density="0"/>
     </default>"""
