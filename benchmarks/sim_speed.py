@@ -15,17 +15,17 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from langpolicy.constants import CONTROL_DT  # noqa: E402
-from langpolicy.errors import PhysicsError  # noqa: E402
-from langpolicy.expert.ik import IKSolver  # noqa: E402
-from langpolicy.expert.planner import PlanningError, plan_pick, plan_pour  # noqa: E402
-from langpolicy.sim.camera import Camera  # noqa: E402
-from langpolicy.sim.mjcf import PhysicsConfig  # noqa: E402
-from langpolicy.sim.scene import sample_scene  # noqa: E402
-from langpolicy.sim.success import PickDetector, count_particles  # noqa: E402
-from langpolicy.sim.world import World  # noqa: E402
+from langpolicy.constants import CONTROL_DT
+from langpolicy.errors import PhysicsError
+from langpolicy.expert.ik import IKSolver
+from langpolicy.expert.planner import PlanningError, plan_pick, plan_pour
+from langpolicy.sim.camera import Camera
+from langpolicy.sim.mjcf import PhysicsConfig
+from langpolicy.sim.scene import sample_scene
+from langpolicy.sim.success import PickDetector, count_particles
+from langpolicy.sim.world import World
 
 
 def bench_build(seeds: range) -> float:
@@ -126,9 +126,13 @@ def main() -> None:
             }
         )
 
-    print(f"scene build (after the first): {build_ms:.1f} ms   RGB render 569x320: {render_ms:.1f} ms")
-    print(f"{'setting':<20} {'wall s/ep':>9} {'RTF':>6} {'physics%':>9} {'pick':>5} {'pour':>5} "
-          f"{'blowup':>6}")
+    print(
+        f"scene build (after the first): {build_ms:.1f} ms   RGB render 569x320: {render_ms:.1f} ms"
+    )
+    print(
+        f"{'setting':<20} {'wall s/ep':>9} {'RTF':>6} {'physics%':>9} {'pick':>5} {'pour':>5} "
+        f"{'blowup':>6}"
+    )
     for r in rows:
         print(
             f"{r['setting']:<20} {r['episode_wall_s']:>9.2f} {r['real_time_factor']:>6.1f} "

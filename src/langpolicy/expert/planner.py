@@ -54,8 +54,9 @@ def _minimum_jerk(n: int) -> np.ndarray:
 class _Builder:
     """Accumulates (T, 7) commands: joint targets + gripper command."""
 
-    def __init__(self, ik: IKSolver, q0: np.ndarray, g0: float, rng: np.random.Generator,
-                 cfg: ExpertConfig) -> None:
+    def __init__(
+        self, ik: IKSolver, q0: np.ndarray, g0: float, rng: np.random.Generator, cfg: ExpertConfig
+    ) -> None:
         self.ik, self.q, self.g, self.rng, self.cfg = ik, np.array(q0, float), g0, rng, cfg
         self.rows: list[np.ndarray] = []
 
@@ -75,14 +76,24 @@ class _Builder:
             self.rows.append(np.r_[self.q + s * (q1 - self.q), self.g])
         self.q = q1
 
-    def line(self, p0: np.ndarray, p1: np.ndarray, rot0: np.ndarray, n: int,
-             rot1: np.ndarray | None = None, tilt: tuple[float, float] | None = None,
-             approach: np.ndarray | None = None) -> None:
+    def line(
+        self,
+        p0: np.ndarray,
+        p1: np.ndarray,
+        rot0: np.ndarray,
+        n: int,
+        rot1: np.ndarray | None = None,
+        tilt: tuple[float, float] | None = None,
+        approach: np.ndarray | None = None,
+    ) -> None:
         """Straight tool-space line (and optional tilt about the tool axis)."""
         for s in _minimum_jerk(self._steps(n)):
             p = p0 + s * (p1 - p0)
-            rot = rot0 if tilt is None or approach is None else side_grasp_rotation(
-                approach, tilt[0] + s * (tilt[1] - tilt[0]))
+            rot = (
+                rot0
+                if tilt is None or approach is None
+                else side_grasp_rotation(approach, tilt[0] + s * (tilt[1] - tilt[0]))
+            )
             self.q = self._solve(p, rot)
             self.rows.append(np.r_[self.q, self.g])
 
@@ -96,15 +107,76 @@ class _Builder:
         return np.array(self.rows)  # (T, 7)
 
 
-def plan_pick(scene: Scene, ik: IKSolver, q_start: np.ndarray, rng: np.random.Generator,
-              cfg: ExpertConfig | None = None) -> np.ndarray:
-    """Approach the target cup from the robot's side, grasp, lift: (T, 7) commands."""
+GRIPPER_HALF_WIDTH = 0.065
+"""Half the width of the open gripper across its closing axis (m), with a margin."""
+APPROACH_OFFSETS_DEG = (0.0, -30.0, 30.0, -60.0, 60.0)
+"""Approach directions tried, relative to radial; multiples of 30 degrees keep the
+fingers on the cup's flat facets (12 facets, turned to face the robot)."""
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    t = float(np.clip(np.dot(p - a, ab) / np.dot(ab, ab), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def approach_clearance(scene: Scene, cup_id: str, direction: np.ndarray, back: float) -> float:
+    """Free space (m) between the gripper's approach corridor and the nearest other object."""
+    cup = np.array(scene.object(cup_id).position[:2])
+    start = cup - (back + 0.04) * direction  # the palm trails the tool point
+    worst = np.inf
+    for obj in scene.objects:
+        if obj.id == cup_id:
+            continue
+        d = _segment_distance(np.array(obj.position[:2]), start, cup)
+        worst = min(worst, d - obj.cls.radius - GRIPPER_HALF_WIDTH)
+    return float(worst)
+
+
+def choose_approach(
+    scene: Scene, ik: IKSolver, q_start: np.ndarray, cfg: ExpertConfig | None = None
+) -> np.ndarray:
+    """The reachable approach direction (unit xy) with the most clearance, radial first."""
     c = cfg or ExpertConfig()
     cup = np.array(scene.object(scene.task.cup).position)
-    u = cup[:2] / np.linalg.norm(cup[:2])  # approach direction, radial from the base
+    radial = np.arctan2(cup[1], cup[0])
+    best: tuple[float, np.ndarray] | None = None
+    for k, offset in enumerate(APPROACH_OFFSETS_DEG):
+        a = radial + np.deg2rad(offset)
+        u = np.array([np.cos(a), np.sin(a)])
+        clearance = approach_clearance(scene, scene.task.cup, u, c.pregrasp_back)
+        score = min(clearance, 0.03) - 0.001 * k  # enough room is enough: prefer radial
+        if best is not None and score <= best[0]:
+            continue
+        pre = np.r_[cup[:2] - c.pregrasp_back * u, c.grasp_height]
+        rot = side_grasp_rotation(u)
+        if (
+            ik.solve(pre, rot, q_start).converged
+            and ik.solve(np.r_[cup[:2], c.grasp_height], rot, q_start).converged
+        ):
+            best = (score, u)
+    if best is None:
+        raise PlanningError(f"no reachable approach to {scene.task.cup}")
+    return best[1]
+
+
+def plan_pick(
+    scene: Scene,
+    ik: IKSolver,
+    q_start: np.ndarray,
+    rng: np.random.Generator,
+    cfg: ExpertConfig | None = None,
+) -> np.ndarray:
+    """Approach the target cup along the clearest direction, grasp, lift: (T, 7) commands."""
+    c = cfg or ExpertConfig()
+    cup = np.array(scene.object(scene.task.cup).position)
+    u = choose_approach(scene, ik, q_start, c)
     rot = side_grasp_rotation(u)
-    jitter = rng.uniform(-1, 1, 2) * c.offset_jitter
-    grasp = np.r_[cup[:2] + jitter * [0.3, 1.0] * np.array([1, 1]), c.grasp_height]
+    # Natural variation: mostly along the approach; sideways only a little, since a finger
+    # that meets the cup first pushes it.
+    lateral = np.array([-u[1], u[0]])
+    along, side = rng.uniform(-1, 1, 2) * c.offset_jitter * np.array([1.0, 0.25])
+    grasp = np.r_[cup[:2] + along * u + side * lateral, c.grasp_height]
     above = np.r_[cup[:2] - c.pregrasp_back * u, c.approach_height]
     pre = np.r_[cup[:2] - c.pregrasp_back * u, c.grasp_height]
     b = _Builder(ik, q_start, 0.0, rng, c)
@@ -112,13 +184,18 @@ def plan_pick(scene: Scene, ik: IKSolver, q_start: np.ndarray, rng: np.random.Ge
     b.line(above, pre, rot, 14)
     b.line(pre, grasp, rot, 20)
     b.hold(c.close_steps, g=1.0)
-    b.line(grasp, grasp + [0, 0, c.lift], rot, 15)
+    b.line(grasp, grasp + np.array([0.0, 0.0, c.lift]), rot, 15)
     b.hold(c.hold_steps)
     return b.array()
 
 
-def plan_pour(scene: Scene, ik: IKSolver, q_start: np.ndarray, rng: np.random.Generator,
-              cfg: ExpertConfig | None = None) -> np.ndarray:
+def plan_pour(
+    scene: Scene,
+    ik: IKSolver,
+    q_start: np.ndarray,
+    rng: np.random.Generator,
+    cfg: ExpertConfig | None = None,
+) -> np.ndarray:
     """From a held, lifted cup: carry beside the target bowl, tilt, hold, return upright."""
     c = cfg or ExpertConfig()
     bowl_obj = scene.object(scene.task.bowl)

@@ -6,10 +6,10 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
-from langpolicy.constants import IMAGE_HEIGHT, IMAGE_WIDTH  # noqa: E402
+from langpolicy.constants import IMAGE_HEIGHT, IMAGE_WIDTH
 
 CAMERA_NAME = "main"
 
@@ -64,5 +64,12 @@ def boxes_from_segmentation(
         if xs.size == 0:
             out.append(None)
             continue
-        out.append((float(xs.min() / w), float(ys.min() / h), float((xs.max() + 1) / w), float((ys.max() + 1) / h)))
+        out.append(
+            (
+                float(xs.min() / w),
+                float(ys.min() / h),
+                float((xs.max() + 1) / w),
+                float((ys.max() + 1) / h),
+            )
+        )
     return out

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Final
 
 import gymnasium as gym
@@ -35,8 +35,8 @@ ACTION_HIGH: Final[np.ndarray] = np.concatenate([JOINT_HIGH, [1.0]])
 class EnvConfig:
     """Environment options; defaults run the benchmark as trained."""
 
-    physics: PhysicsConfig = PhysicsConfig()
-    scene: SceneConfig = SceneConfig()
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
     lighting: str | None = None
     """None: fixed default lights; "train" or "heldout": drawn from that range per scene."""
     appearance: bool = False
@@ -59,7 +59,7 @@ class TabletopEnv(gym.Env[np.ndarray, np.ndarray]):
     request (``render()``), never every step.
     """
 
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012 (gymnasium API)
 
     def __init__(self, config: EnvConfig | None = None, render_mode: str | None = "rgb_array"):
         self.config = config or EnvConfig()
@@ -158,7 +158,7 @@ class TabletopEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._push_wrench.copy()
 
     # --- readings ------------------------------------------------------------------
-    def render(self) -> np.ndarray:  # type: ignore[override]
+    def render(self) -> np.ndarray:
         world = self._require_world()
         if self.camera is None:
             self.camera = Camera(world.model)

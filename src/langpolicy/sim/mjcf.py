@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 
@@ -34,6 +34,9 @@ CAMERA_FOVY: Final[float] = 50.0
 CUP_WALL_SEGMENTS: Final[int] = 12
 BOWL_WALL_SEGMENTS: Final[int] = 14
 CUP_MASS: Final[float] = 0.12
+TABLE_FRICTION: Final[float] = 0.5
+"""The table's friction wins every contact with it (priority 2): a cup pushed sideways at
+grasp height then slides instead of tipping (it tips when friction * height > radius)."""
 
 
 @dataclass(frozen=True)
@@ -48,7 +51,11 @@ class PhysicsConfig:
     """1 = frictionless particle contacts (one constraint row each, the fastest)."""
     solver: str = "Newton"
     iterations: int = 30
-    impratio: float = 10.0
+    impratio: float = 1.0
+    cone: str = "pyramidal"
+    """Pyramidal cones held every grasp in the sweep; elliptic (impratio 10) let the
+    fingers sink into the cup wall under load and lost 4 of 10 cups."""
+    noslip_iterations: int = 4
 
     def __post_init__(self) -> None:
         if not 0.0005 <= self.timestep <= 0.01:
@@ -61,6 +68,8 @@ class PhysicsConfig:
             raise InvalidInputError(
                 f"particle_condim must be one of 1, 3, 4, 6, got {self.particle_condim}"
             )
+        if self.cone not in ("pyramidal", "elliptic"):
+            raise InvalidInputError(f"cone must be pyramidal or elliptic, got {self.cone!r}")
         if self.solver not in ("Newton", "CG", "PGS"):
             raise InvalidInputError(f"solver must be Newton, CG or PGS, got {self.solver!r}")
 
@@ -75,8 +84,8 @@ def camera_xyaxes(pos: tuple[float, ...], target: tuple[float, ...]) -> np.ndarr
     return np.concatenate([right, up])
 
 
-def _fmt(values: object) -> str:
-    return " ".join(f"{float(v):.6g}" for v in np.ravel(values))  # type: ignore[arg-type]
+def _fmt(values: Any) -> str:
+    return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
 
 
 def _ring_walls(
@@ -105,7 +114,12 @@ def _cup_xml(obj: PlacedObject, physics: PhysicsConfig) -> str:
         f'pos="0 0 {CUP_BOTTOM / 2:.6g}"/>'
     ]
     geoms += _ring_walls(
-        name, CUP_INNER_RADIUS, CUP_WALL, CUP_HEIGHT - CUP_BOTTOM, CUP_BOTTOM, CUP_WALL_SEGMENTS,
+        name,
+        CUP_INNER_RADIUS,
+        CUP_WALL,
+        CUP_HEIGHT - CUP_BOTTOM,
+        CUP_BOTTOM,
+        CUP_WALL_SEGMENTS,
         "object",
     )
     inertia = CUP_MASS * (CUP_INNER_RADIUS + CUP_WALL) ** 2 / 2
@@ -114,8 +128,10 @@ def _cup_xml(obj: PlacedObject, physics: PhysicsConfig) -> str:
         f'  <freejoint name="{name}"/>',
         f'  <inertial pos="0 0 {CUP_HEIGHT * 0.4:.4g}" mass="{CUP_MASS}" '
         f'diaginertia="{_fmt((inertia, inertia, inertia))}"/>',
-        *["  " + g.replace('class="object"', f'class="object" rgba="{_fmt(obj.cls.rgba)}"')
-          for g in geoms],
+        *[
+            "  " + g.replace('class="object"', f'class="object" rgba="{_fmt(obj.cls.rgba)}"')
+            for g in geoms
+        ],
         "</body>",
     ]
     return "\n".join(body)
@@ -166,8 +182,11 @@ def _bowl_xml(obj: PlacedObject) -> str:
         ]
         for k in range(4):
             a = np.pi / 2 * k
-            pos = ((inner + BOWL_WALL / 2) * np.cos(a), (inner + BOWL_WALL / 2) * np.sin(a),
-                   height / 2)
+            pos = (
+                (inner + BOWL_WALL / 2) * np.cos(a),
+                (inner + BOWL_WALL / 2) * np.sin(a),
+                height / 2,
+            )
             geoms.append(
                 f'<geom name="{name}_wall{k}" class="object" type="box" {rgba} '
                 f'size="{_fmt((BOWL_WALL / 2, half, height / 2))}" pos="{_fmt(pos)}" '
@@ -178,8 +197,9 @@ def _bowl_xml(obj: PlacedObject) -> str:
             f'<geom name="{name}_bottom" class="object" type="cylinder" {rgba} '
             f'size="{_fmt((half, BOWL_BOTTOM / 2))}" pos="0 0 {BOWL_BOTTOM / 2:.6g}"/>'
         ]
-        walls = _ring_walls(name, half - BOWL_WALL, BOWL_WALL, height, 0.0, BOWL_WALL_SEGMENTS,
-                            "object")
+        walls = _ring_walls(
+            name, half - BOWL_WALL, BOWL_WALL, height, 0.0, BOWL_WALL_SEGMENTS, "object"
+        )
         geoms += [w.replace('class="object"', f'class="object" {rgba}') for w in walls]
     body = [f'<body name="{name}" pos="{_fmt((x, y, 0.0))}" euler="0 0 {obj.yaw:.6g}">']
     body += [f"  {g}" for g in geoms]
@@ -203,9 +223,9 @@ def scene_xml(scene: Scene, physics: PhysicsConfig | None = None) -> str:
     )
     return f"""<mujoco model="langpolicy-tabletop">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{phys.timestep}" integrator="implicitfast" cone="elliptic"
+  <option timestep="{phys.timestep}" integrator="implicitfast" cone="{phys.cone}"
           impratio="{phys.impratio}" solver="{phys.solver}" iterations="{phys.iterations}"
-          ls_iterations="10" tolerance="1e-7" noslip_iterations="4">
+          ls_iterations="10" tolerance="1e-7" noslip_iterations="{phys.noslip_iterations}">
     <flag warmstart="enable"/>
   </option>
   <size memory="16M"/>
@@ -245,7 +265,7 @@ def scene_xml(scene: Scene, physics: PhysicsConfig | None = None) -> str:
           rgba="0.55 0.45 0.35 1" contype="0" conaffinity="0"/>
     <geom name="table" type="plane" size="0.75 1.0 0.05" pos="0.45 0 0" material="table"
           contype="{BIT_TABLE}" conaffinity="{BIT_OBJECT | BIT_ROBOT | BIT_PARTICLE}"
-          condim="3" friction="1 0.01 0.001"/>
+          condim="3" friction="{TABLE_FRICTION} 0.005 0.0001" priority="2"/>
     {robot_body_xml()}
     {chr(10).join(objects)}
   </worldbody>

@@ -146,5 +146,3 @@ def robot_actuator_xml() -> str:
             f'forcerange="{-GRIPPER_FORCE} {GRIPPER_FORCE}" ctrlrange="0 {FINGER_OPEN}"/>'
         )
     return "\n    ".join(lines)
-
-

@@ -38,7 +38,9 @@ class Illumination:
         model.vis.headlight.ambient[:] = self.ambient
 
 
-DEFAULT_ILLUMINATION: Final[Illumination] = Illumination(0.7, (0.0, 0.0, -1.0), (1.0, 1.0, 1.0), 0.25)
+DEFAULT_ILLUMINATION: Final[Illumination] = Illumination(
+    0.7, (0.0, 0.0, -1.0), (1.0, 1.0, 1.0), 0.25
+)
 
 
 def sample_illumination(rng: np.random.Generator, lighting: str = "train") -> Illumination:
@@ -72,7 +74,9 @@ def apply_appearance(model: mujoco.MjModel, rng: np.random.Generator, scale: flo
     for g in range(model.ngeom):
         if model.geom_matid[g] >= 0:
             mat = model.geom_matid[g]
-            model.mat_rgba[mat, :3] = np.clip(model.mat_rgba[mat, :3] + rng.uniform(-scale, scale, 3), 0, 1)
+            model.mat_rgba[mat, :3] = np.clip(
+                model.mat_rgba[mat, :3] + rng.uniform(-scale, scale, 3), 0, 1
+            )
         else:
             model.geom_rgba[g, :3] = np.clip(
                 model.geom_rgba[g, :3] + rng.uniform(-scale, scale, 3), 0, 1

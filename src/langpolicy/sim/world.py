@@ -10,22 +10,27 @@ import numpy as np
 
 from langpolicy.constants import CONTROL_DT, GRIPPER_CLOSE_THRESHOLD, N_DOF, N_JOINTS
 from langpolicy.errors import InvalidInputError, PhysicsError
-from langpolicy.sim.mjcf import PhysicsConfig, particle_offsets, scene_xml
+from langpolicy.sim.mjcf import PhysicsConfig, scene_xml
 from langpolicy.sim.objects import CUP_HEIGHT
 from langpolicy.sim.robot import FINGER_OPEN, HOME_QPOS, JOINT_NAMES
 from langpolicy.sim.scene import Scene
 
 SETTLE_S: Final[float] = 0.15
+"""Physics time run at reset so that particles and cups come to rest."""
 MAX_SPEED: Final[float] = 20.0
 """A free body (m/s) or an arm joint (rad/s) faster than this means the physics blew up."""
-"""Physics time run at reset so that particles and cups come to rest."""
+_BAD_STATE_WARNINGS: Final[list[int]] = [
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+]
 
 
 @functools.lru_cache(maxsize=8)
 def settled_particle_offsets(physics: PhysicsConfig) -> np.ndarray:
     """Particle centres at rest in an upright cup, in the cup frame: (n, 3). Computed once."""
-    from langpolicy.sim.scene import PlacedObject, Task
     from langpolicy.sim.objects import object_class
+    from langpolicy.sim.scene import PlacedObject, Task
 
     cup = PlacedObject(object_class("cup-red"), (0.5, 0.0, 0.0))
     bowl = PlacedObject(object_class("bowl-large-round-red"), (0.5, 0.4, 0.0))
@@ -53,14 +58,18 @@ class World:
         self.arm_qpos_adr = np.array([m.joint(n).qposadr[0] for n in JOINT_NAMES])
         self.arm_dof_adr = np.array([m.joint(n).dofadr[0] for n in JOINT_NAMES])
         self.arm_actuators = np.array([m.actuator(n).id for n in JOINT_NAMES])
-        self.gripper_actuators = np.array([m.actuator("finger_left").id, m.actuator("finger_right").id])
+        self.gripper_actuators = np.array(
+            [m.actuator("finger_left").id, m.actuator("finger_right").id]
+        )
         self.finger_qpos_adr = np.array(
             [m.joint("finger_left").qposadr[0], m.joint("finger_right").qposadr[0]]
         )
         self.tool_site = m.site("tool").id
         self.wrist_body = m.body("wrist_3_link").id
-        self.finger_geoms = (m.geom(m.body("finger_left").geomadr[0]).id,
-                             m.geom(m.body("finger_right").geomadr[0]).id)
+        self.finger_geoms = (
+            m.geom(m.body("finger_left").geomadr[0]).id,
+            m.geom(m.body("finger_right").geomadr[0]).id,
+        )
         self.object_body = {o.id: m.body(o.id).id for o in scene.objects}
         # geom -> index of its object in scene.objects (-1: robot, table, particle)
         self.geom_object = np.full(m.ngeom, -1, dtype=np.int64)
@@ -70,8 +79,10 @@ class World:
         self.particle_bodies: dict[str, np.ndarray] = {}
         self.particle_qpos_adr: dict[str, np.ndarray] = {}
         for cup in scene.cups:
-            ids = np.array([m.body(f"{cup.id}_p{k}").id for k in range(self.physics.particles_per_cup)],
-                           dtype=np.int64)
+            ids = np.array(
+                [m.body(f"{cup.id}_p{k}").id for k in range(self.physics.particles_per_cup)],
+                dtype=np.int64,
+            )
             self.particle_bodies[cup.id] = ids
             self.particle_qpos_adr[cup.id] = m.jnt_qposadr[m.body_jntadr[ids]]
         free = np.nonzero(m.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0]
@@ -116,7 +127,8 @@ class World:
         """Advance the physics by whole control steps; raises PhysicsError on a blow-up."""
         mujoco.mj_step(self.model, self.data, nstep=self.n_substeps * n_control_steps)
         d = self.data
-        if not np.isfinite(d.qacc).all() or d.warning.number[mujoco.mjtWarning.mjWARN_BADQACC] > 0:
+        # MuJoCo resets a NaN state by itself and only counts a warning: check all three.
+        if not np.isfinite(d.qacc).all() or d.warning.number[_BAD_STATE_WARNINGS].sum() > 0:
             self.blown_up = True
             raise PhysicsError(f"physics blow-up at t={d.time:.3f}s (NaN or bad qacc)")
         speed = float(np.abs(d.qvel[self._speed_dofs]).max())

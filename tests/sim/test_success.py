@@ -1,0 +1,225 @@
+"""Success detectors: where teleported particles are counted, the pour rule, pick detection."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from langpolicy.sim.objects import object_class
+from langpolicy.sim.robot import HOME_QPOS
+from langpolicy.sim.scene import PlacedObject, Scene, Task, sample_scene
+from langpolicy.sim.success import (
+    PICK_HOLD_S,
+    PICK_MIN_LIFT_M,
+    POUR_MIN_IN_TARGET_FRACTION,
+    POUR_MIN_LEFT_FRACTION,
+    SUCCESS_CONSTANTS,
+    ParticleCounts,
+    PickDetector,
+    count_particles,
+    fingers_touch,
+    tool_distances,
+)
+from langpolicy.sim.world import World
+
+CUP = "cup-red"
+ROUND = "bowl-large-round-blue"
+SQUARE = "bowl-small-square-green"
+SQUARE_YAW = 0.5
+HOME_ACTION = np.r_[HOME_QPOS, 0.0]
+
+
+def _world() -> World:
+    objects = (
+        PlacedObject(object_class(CUP), (0.60, -0.30, 0.0), float(np.arctan2(-0.30, 0.60))),
+        PlacedObject(object_class(ROUND), (0.62, 0.05, 0.0)),
+        PlacedObject(object_class(SQUARE), (0.55, 0.38, 0.0), SQUARE_YAW),
+    )
+    w = World(Scene(seed=0, objects=objects, task=Task(CUP, ROUND, "all")))
+    w.reset()
+    return w
+
+
+def _teleport(w: World, particle: int, xyz: tuple[float, float, float]) -> None:
+    adr = w.particle_qpos_adr[CUP][particle]
+    w.data.qpos[adr : adr + 3] = xyz
+    w.data.qpos[adr + 3 : adr + 7] = (1.0, 0.0, 0.0, 0.0)
+    dof = w.model.jnt_dofadr[w.model.body_jntadr[w.particle_bodies[CUP][particle]]]
+    w.data.qvel[dof : dof + 6] = 0.0
+
+
+def _bowl_point(w: World, bowl: str, local_xy: tuple[float, float], z: float) -> tuple:
+    obj = w.scene.object(bowl)
+    c, s = np.cos(obj.yaw), np.sin(obj.yaw)
+    x = obj.position[0] + c * local_xy[0] - s * local_xy[1]
+    y = obj.position[1] + s * local_xy[0] + c * local_xy[1]
+    return (x, y, z)
+
+
+def _distribute(w: World) -> None:
+    """10 particles into the round bowl, 4 into the yawed square one, 3 on the table."""
+    for k in range(10):
+        a = 2 * np.pi * k / 10
+        _teleport(w, k, _bowl_point(w, ROUND, (0.05 * np.cos(a), 0.05 * np.sin(a)), 0.02))
+    # Corners of the square bowl's interior in its own frame: outside it if yaw were ignored.
+    for k, (sx, sy) in enumerate([(1, 1), (-1, 1), (-1, -1), (1, -1)]):
+        _teleport(w, 10 + k, _bowl_point(w, SQUARE, (0.05 * sx, 0.05 * sy), 0.02))
+    for k, xy in enumerate([(0.30, -0.60), (0.85, -0.10), (0.40, 0.10)]):
+        _teleport(w, 14 + k, (*xy, 0.0075))
+    mujoco.mj_forward(w.model, w.data)
+
+
+def test_particles_start_in_the_cup() -> None:
+    counts = count_particles(_world(), CUP)
+    assert counts == ParticleCounts(total=24, in_cup=24, in_bowl={ROUND: 0, SQUARE: 0})
+    assert counts.left_cup == 0 and counts.elsewhere == 0
+
+
+def test_teleported_particles_are_classified_cup_bowl_or_elsewhere() -> None:
+    w = _world()
+    _distribute(w)
+    counts = count_particles(w, CUP)
+    assert counts.total == 24
+    assert counts.in_cup == 7
+    assert counts.in_bowl == {ROUND: 10, SQUARE: 4}
+    assert counts.left_cup == 17
+    assert counts.elsewhere == 3
+    assert counts.pour_success(ROUND)  # 17 >= 2.4 left, 10 > 8.5 in the target
+    assert not counts.pour_success(SQUARE)  # 4 of 17 is not more than half
+    d = counts.as_dict(ROUND)
+    assert d["in_target"] == 10 and d["pour_success"] is True and d["elsewhere"] == 3
+
+
+def test_square_bowl_interior_follows_its_yaw() -> None:
+    w = _world()
+    obj = w.scene.object(SQUARE)
+    inner = obj.cls.radius / np.sqrt(2.0) - 0.006  # 0.062: half-extent of the interior
+    assert inner == pytest.approx(0.062)
+    # Inside the axis-aligned square, outside the bowl's yawed interior.
+    _teleport(w, 0, (obj.position[0] + 0.058, obj.position[1] + 0.058, 0.02))
+    _teleport(w, 1, _bowl_point(w, SQUARE, (0.0, 0.0695), 0.02))
+    # Inside the yawed interior, outside the axis-aligned square.
+    _teleport(w, 2, _bowl_point(w, SQUARE, (0.055, 0.055), 0.02))
+    mujoco.mj_forward(w.model, w.data)
+    counts = count_particles(w, CUP)
+    assert counts.in_bowl[SQUARE] == 1
+    assert counts.elsewhere == 2
+
+
+def test_particles_above_a_bowl_or_in_a_cup_standing_in_it_are_not_in_the_bowl() -> None:
+    w = _world()
+    _teleport(w, 0, _bowl_point(w, ROUND, (0.0, 0.0), 0.30))  # high above the bowl
+    mujoco.mj_forward(w.model, w.data)
+    counts = count_particles(w, CUP)
+    assert counts.in_bowl[ROUND] == 0 and counts.elsewhere == 1
+
+    w = _world()
+    # Move the cup (with its particles) into the round bowl: they are still in the cup.
+    cup_adr = w.model.joint(CUP).qposadr[0]
+    shift = np.array(_bowl_point(w, ROUND, (0.0, 0.0), 0.0)) - w.data.qpos[cup_adr : cup_adr + 3]
+    w.data.qpos[cup_adr : cup_adr + 3] += shift
+    for adr in w.particle_qpos_adr[CUP]:
+        w.data.qpos[adr : adr + 3] += shift
+    mujoco.mj_forward(w.model, w.data)
+    counts = count_particles(w, CUP)
+    assert counts.in_cup == 24
+    assert counts.in_bowl == {ROUND: 0, SQUARE: 0}
+
+
+def test_particles_dropped_into_bowls_stay_there() -> None:
+    w = _world()
+    _distribute(w)
+    w.apply_action(HOME_ACTION)
+    w.step(20)
+    counts = count_particles(w, CUP)
+    assert counts.in_bowl == {ROUND: 10, SQUARE: 4}
+    assert counts.in_cup == 7
+
+
+@pytest.mark.parametrize(
+    ("total", "in_cup", "in_target", "other", "success"),
+    [
+        (24, 24, 0, 0, False),  # nothing poured
+        (24, 22, 2, 0, False),  # all that left is in the target, but only 2 < 2.4 left
+        (24, 21, 2, 1, True),  # 3 >= 2.4 left, 2 > 1.5 in the target
+        (20, 18, 2, 0, True),  # exactly 10% left is enough
+        (24, 20, 2, 1, False),  # 2 of 4 is not more than half
+        (24, 20, 3, 0, True),
+        (24, 0, 12, 0, False),  # half of all exactly: not more than half
+        (24, 0, 13, 11, True),
+        (0, 0, 0, 0, False),  # an empty cup never succeeds
+    ],
+)
+def test_pour_success_rule(
+    total: int, in_cup: int, in_target: int, other: int, success: bool
+) -> None:
+    counts = ParticleCounts(total, in_cup, {"target": in_target, "other": other})
+    assert counts.pour_success("target") is success
+    assert counts.elsewhere == total - in_cup - in_target - other
+    assert not ParticleCounts(total, in_cup, {"other": in_target}).pour_success("target")
+
+
+def test_success_constants_are_echoed() -> None:
+    assert SUCCESS_CONSTANTS == {
+        "pick_min_lift_m": PICK_MIN_LIFT_M,
+        "pick_hold_s": PICK_HOLD_S,
+        "pour_min_left_fraction": POUR_MIN_LEFT_FRACTION,
+        "pour_min_in_target_fraction": POUR_MIN_IN_TARGET_FRACTION,
+    }
+    assert SUCCESS_CONSTANTS["pick_min_lift_m"] == 0.05
+    assert SUCCESS_CONSTANTS["pick_hold_s"] == 1.0
+    assert SUCCESS_CONSTANTS["pour_min_left_fraction"] == 0.10
+    assert SUCCESS_CONSTANTS["pour_min_in_target_fraction"] == 0.5
+
+
+def test_pick_is_not_successful_at_rest() -> None:
+    w = World(sample_scene(9))
+    w.reset()
+    pick = PickDetector(w, w.scene.task.cup)
+    w.apply_action(HOME_ACTION)
+    for _ in range(25):
+        w.step()
+        assert not pick.update()
+    assert not pick.held()
+    assert abs(pick.lift()) < 2e-3
+    assert fingers_touch(w, w.scene.task.cup) == (False, False)
+
+
+def test_pick_needs_the_grip_not_just_the_lift() -> None:
+    w = _world()
+    pick = PickDetector(w, CUP)
+    w.apply_action(np.r_[HOME_QPOS, 1.0])  # gripper closed, but around nothing
+    adr = w.model.joint(CUP).qposadr[0]
+    w.data.qpos[adr + 2] += 0.10  # the cup lifted 10 cm by magic
+    mujoco.mj_forward(w.model, w.data)
+    assert pick.lift() == pytest.approx(0.10, abs=1e-3)
+    assert not pick.held()
+    assert not pick.update()
+
+
+def test_pick_succeeds_after_one_second_held_and_lifted_and_stays_succeeded() -> None:
+    pick = PickDetector(_world(), CUP)
+    assert pick.needed_steps == 20
+    state = {"held": True, "lift": PICK_MIN_LIFT_M}
+    pick.held = lambda: state["held"]  # type: ignore[method-assign]
+    pick.lift = lambda: state["lift"]  # type: ignore[method-assign]
+    for _ in range(19):
+        assert not pick.update()
+    state["lift"] = PICK_MIN_LIFT_M - 1e-4  # one low step breaks the streak
+    assert not pick.update()
+    state["lift"] = 0.08
+    results = [pick.update() for _ in range(20)]
+    assert results == [False] * 19 + [True]
+    state["held"] = False
+    assert pick.update()  # success is latched
+    assert pick.streak == 0
+
+
+def test_tool_distances_cover_every_object() -> None:
+    w = _world()
+    dist = tool_distances(w)
+    assert set(dist) == set(w.scene.ids)
+    for oid, d in dist.items():
+        assert d == pytest.approx(np.linalg.norm(w.tool_position - w.object_position(oid)))
+        assert d > 0.05
