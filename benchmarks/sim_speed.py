@@ -103,8 +103,10 @@ def main() -> None:
     base = PhysicsConfig()
     settings = {
         "default": base,
+        "no sleeping": replace(base, sleep=False),
+        "elliptic cone": replace(base, cone="elliptic", impratio=10.0),
         "dt 2 ms": replace(base, timestep=0.002),
-        "particle condim 3": replace(base, particle_condim=3),
+        "20 particles": replace(base, particles_per_cup=20),
         "no particles": replace(base, particles_per_cup=0),
     }
     rows = []
