@@ -24,15 +24,22 @@ class ExpertConfig:
     """Tool height above the target bowl's rim while pouring."""
     lip_offset: float = 0.055
     """Horizontal offset of the tool from the bowl centre, so the cup's lip is above it."""
-    tilt_some_deg: float = 100.0
+    tilt_some_deg: float = 130.0
+    """Largest tilt of a "some" pour; it usually turns back well before (see rollout)."""
+    some_creep_from_deg: float = 75.0
+    some_creep_deg_per_step: float = 1.0
     tilt_all_deg: float = 175.0
     close_steps: int = 12
     hold_steps: int = 22
     pour_hold_steps: int = 25
+    tilt_steps: int = 30
+    untilt_steps: int = 7
     speed_jitter: float = 0.15
     """Relative random change of every segment's duration (natural variation)."""
     offset_jitter: float = 0.008
     """Random approach offset (m)."""
+    tilt_jitter_deg: float = 1.5
+    """Random change of the pour tilt; "some" is sensitive to it (spilling starts ~85 deg)."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.tilt_some_deg < self.tilt_all_deg <= 200.0:
@@ -189,6 +196,83 @@ def plan_pick(
     return b.array()
 
 
+class PourPlan:
+    """The pour as parts, so that a rollout can stop tilting early ("some") and return.
+
+    `carry` lifts the cup and moves it beside the bowl; `tilt` turns the wrist to the pour
+    angle (`angles[k]` is the angle its row k reaches); `untilt(k)` returns upright from
+    tilt row k and idles.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        ik: IKSolver,
+        q_start: np.ndarray,
+        rng: np.random.Generator,
+        cfg: ExpertConfig | None = None,
+    ) -> None:
+        c = cfg or ExpertConfig()
+        self.cfg, self._ik, self._rng = c, ik, rng
+        bowl_obj = scene.object(scene.task.bowl)
+        bowl = np.array(bowl_obj.position)
+        tool0, rot0 = ik.forward(q_start)
+        v = bowl[:2] / np.linalg.norm(bowl[:2])
+        base_tilt = c.tilt_some_deg if scene.task.quantity == "some" else c.tilt_all_deg
+        self.max_angle = float(np.deg2rad(base_tilt + rng.uniform(-1, 1) * c.tilt_jitter_deg))
+        lip_dir = -side_grasp_rotation(v, self.max_angle)[:, 0]  # where the opening points
+        lip_xy = lip_dir[:2] / max(float(np.linalg.norm(lip_dir[:2])), 1e-6)
+        self._pose = np.r_[bowl[:2] - c.lip_offset * lip_xy, bowl_obj.cls.height + c.pour_height]
+        self._v = v
+        b = _Builder(ik, q_start, 1.0, rng, c)
+        b.line(tool0, np.r_[tool0[:2], c.carry_height], rot0, 10)
+        b.joint_move(self._pose, side_grasp_rotation(v), 40)
+        self.carry = b.array()  # (Tc, 7)
+        n_tilt = b._steps(c.tilt_steps)
+        if scene.task.quantity == "some":
+            # Smoothly to just before the spill angle, then creep on: the rollout turns
+            # back once enough has left, wherever this cup's threshold happens to be.
+            start = np.deg2rad(c.some_creep_from_deg)
+            creep = np.deg2rad(c.some_creep_deg_per_step)
+            self.angles = np.concatenate(
+                [
+                    start * _minimum_jerk(n_tilt),
+                    np.arange(start + creep, self.max_angle + 1e-9, creep),
+                ]
+            )
+        else:
+            self.angles = self.max_angle * _minimum_jerk(n_tilt)  # (Tt,)
+        tilt_rows = []
+        for a in self.angles:
+            b.q = b._solve(self._pose, side_grasp_rotation(v, float(a)))
+            tilt_rows.append(np.r_[b.q, 1.0])
+        self.tilt = np.array(tilt_rows)  # (Tt, 7)
+        self.hold_steps = c.pour_hold_steps
+
+    def untilt(self, from_row: int) -> np.ndarray:
+        """Back upright from tilt row `from_row`, then idle: (Tu, 7) commands."""
+        angle = float(self.angles[from_row])
+        q = self.tilt[from_row, :6]
+        b = _Builder(self._ik, q, 1.0, self._rng, self.cfg)
+        # Back fast: for "some" the flow must stop soon after the expert decides it's enough.
+        steps = max(4, round(self.cfg.untilt_steps * angle / max(self.max_angle, 1e-6)))
+        b.line(
+            self._pose,
+            self._pose,
+            side_grasp_rotation(self._v),
+            steps,
+            tilt=(angle, 0.0),
+            approach=self._v,
+        )
+        b.hold(10)
+        return b.array()
+
+    def full(self) -> np.ndarray:
+        """The open-loop pour: carry, tilt, hold at the peak, return: (T, 7) commands."""
+        hold = np.repeat(self.tilt[-1:], self.hold_steps, axis=0)
+        return np.concatenate([self.carry, self.tilt, hold, self.untilt(len(self.tilt) - 1)])
+
+
 def plan_pour(
     scene: Scene,
     ik: IKSolver,
@@ -197,23 +281,4 @@ def plan_pour(
     cfg: ExpertConfig | None = None,
 ) -> np.ndarray:
     """From a held, lifted cup: carry beside the target bowl, tilt, hold, return upright."""
-    c = cfg or ExpertConfig()
-    bowl_obj = scene.object(scene.task.bowl)
-    bowl = np.array(bowl_obj.position)
-    tool0, _ = ik.forward(q_start)
-    v = bowl[:2] / np.linalg.norm(bowl[:2])
-    base_tilt = c.tilt_some_deg if scene.task.quantity == "some" else c.tilt_all_deg
-    tilt = np.deg2rad(base_tilt + rng.uniform(-4, 4))
-    lip_dir = -side_grasp_rotation(v, tilt)[:, 0]  # where the cup's opening points
-    lip_xy = lip_dir[:2] / max(np.linalg.norm(lip_dir[:2]), 1e-6)
-    pour = np.r_[bowl[:2] - c.lip_offset * lip_xy, bowl_obj.cls.height + c.pour_height]
-    up = np.r_[tool0[:2], c.carry_height]
-    start_rot = side_grasp_rotation(tool0[:2] / np.linalg.norm(tool0[:2]))
-    b = _Builder(ik, q_start, 1.0, rng, c)
-    b.line(tool0, up, start_rot, 10)
-    b.joint_move(pour, side_grasp_rotation(v), 40)
-    b.line(pour, pour, side_grasp_rotation(v), 30, tilt=(0.0, tilt), approach=v)
-    b.hold(c.pour_hold_steps)
-    b.line(pour, pour, side_grasp_rotation(v), 20, tilt=(tilt, 0.0), approach=v)
-    b.hold(10)
-    return b.array()
+    return PourPlan(scene, ik, q_start, rng, cfg).full()
