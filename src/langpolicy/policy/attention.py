@@ -1,0 +1,71 @@
+"""Semantic model: sentence embedding s, attention over candidates, task embedding e (3.2)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class GatedTanh(nn.Module):
+    """f_a(x) = tanh(W x + b) * sigmoid(W' x + b') (the gated hyperbolic tangent)."""
+
+    def __init__(self, n_in: int, n_out: int) -> None:
+        super().__init__()
+        self.lin = nn.Linear(n_in, n_out)
+        self.gate = nn.Linear(n_in, n_out)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.lin(x)) * torch.sigmoid(self.gate(x))
+
+
+class SemanticModel(nn.Module):
+    """s = GRU(V); a_i = w_a^T f_a([f_i, s]); a = softmax(a); e' = sum_i a_i f_i;
+    e = ReLU(W [e', s] + b)."""
+
+    def __init__(
+        self,
+        word_dim: int,
+        feature_dim: int = 5,
+        sentence_dim: int = 32,
+        attention_dim: int = 64,
+        task_dim: int = 32,
+        raw_task: bool = False,
+    ) -> None:
+        super().__init__()
+        self.raw_task = raw_task
+        self.sentence_gru = nn.GRU(word_dim, sentence_dim, batch_first=True)
+        self.f_a = GatedTanh(feature_dim + sentence_dim, attention_dim)
+        self.w_a = nn.Linear(attention_dim, 1, bias=False)
+        self.task = nn.Linear(feature_dim + sentence_dim, task_dim)
+        self.out_dim = feature_dim + sentence_dim if raw_task else task_dim
+
+    def sentence(self, words: torch.Tensor, word_mask: torch.Tensor) -> torch.Tensor:
+        """words (B, L, d), word_mask (B, L) bool -> s (B, S): the GRU state after the last
+        real word (an empty sentence gives the initial zero state)."""
+        lengths = word_mask.sum(dim=1)  # (B,)
+        out, _ = self.sentence_gru(words)  # (B, L, S)
+        idx = (lengths - 1).clamp(min=0)
+        s = out[torch.arange(words.shape[0]), idx]  # (B, S)
+        return torch.where((lengths > 0).unsqueeze(-1), s, torch.zeros_like(s))
+
+    def forward(
+        self,
+        words: torch.Tensor,
+        word_mask: torch.Tensor,
+        features: torch.Tensor,
+        candidate_mask: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Returns the task embedding e (B, E), attention a (B, C) and logits (B, C).
+
+        features: (B, C, 5) candidates f_i; candidate_mask: (B, C) bool, False = padding.
+        """
+        s = self.sentence(words, word_mask)  # (B, S)
+        s_rep = s.unsqueeze(1).expand(-1, features.shape[1], -1)  # (B, C, S)
+        logits = self.w_a(self.f_a(torch.cat([features, s_rep], dim=-1))).squeeze(-1)  # (B, C)
+        logits = logits.masked_fill(~candidate_mask, float("-inf"))
+        a = torch.softmax(logits, dim=-1)  # (B, C); padded slots get exactly 0
+        a = torch.nan_to_num(a, nan=0.0)  # a row with no candidate at all
+        e_prime = torch.einsum("bc,bcf->bf", a, features)  # (B, 5)
+        x = torch.cat([e_prime, s], dim=-1)  # (B, 5 + S)
+        e = x if self.raw_task else torch.relu(self.task(x))
+        return e, a, logits

@@ -1,0 +1,38 @@
+"""The five losses of the paper: L = a_a L_a + a_t L_t + a_phi L_phi + a_w L_w + a_d L_d."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    """The paper's alphas (section 3.5)."""
+
+    attention: float = 1.0
+    trajectory: float = 5.0
+    phase: float = 1.0
+    weights: float = 50.0
+    delta: float = 14.0
+
+
+def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean squared error over the entries where mask is True (mask broadcasts over the
+    trailing dims of pred)."""
+    while mask.dim() < pred.dim():
+        mask = mask.unsqueeze(-1)
+    m = mask.expand_as(pred).to(pred.dtype)
+    return ((pred - target) ** 2 * m).sum() / m.sum().clamp(min=1.0)
+
+
+def attention_loss(logits: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
+    """L_a: cross-entropy of the attention over candidates (B, C) against the target slot
+    (B,); samples whose target no candidate matched (label < 0) are masked."""
+    valid = label >= 0
+    if not bool(valid.any()):
+        return logits.sum() * 0.0
+    safe = logits[valid].masked_fill(torch.isinf(logits[valid]), -1e9)
+    return F.cross_entropy(safe, label[valid])

@@ -1,0 +1,105 @@
+"""The policy's interfaces, masks, gradients, overfitting and O(1) inference."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from langpolicy.policy import batch as K
+from langpolicy.policy.model import LanguagePolicy, smooth_gripper
+
+from .conftest import make_batch, make_policy
+
+
+def test_forward_returns_a_scalar_loss_and_every_named_loss(
+    policy: LanguagePolicy, batch: dict[str, torch.Tensor]
+) -> None:
+    loss, info = policy(batch)
+    assert loss.shape == ()
+    for key in ("attention", "trajectory", "phase", "weights", "delta", "attention_accuracy"):
+        assert np.isfinite(info[key])
+
+
+def test_shapes_at_every_interface(policy: LanguagePolicy, batch: dict[str, torch.Tensor]) -> None:
+    words = policy.words(batch[K.WORD_IDS])
+    assert words.shape == (4, 15, 16)
+    e, a, logits = policy.semantic(
+        words, batch[K.WORD_MASK], batch[K.FEATURES], batch[K.CANDIDATE_MASK]
+    )
+    assert e.shape == (4, 32) and a.shape == (4, 6) and logits.shape == (4, 6)
+    nxt, w, phi, delta = policy.controller(policy.normalizer(batch[K.STATES]), e)
+    assert nxt.shape == (4, 30, 7) and w.shape == (4, 30, 77)
+    assert phi.shape == (4, 30) and delta.shape == (4,)
+    assert ((phi >= 0) & (phi <= 1)).all()
+
+
+def test_padded_candidate_slots_get_exactly_zero_attention(
+    policy: LanguagePolicy, batch: dict[str, torch.Tensor]
+) -> None:
+    words = policy.words(batch[K.WORD_IDS])
+    _, a, _ = policy.semantic(words, batch[K.WORD_MASK], batch[K.FEATURES], batch[K.CANDIDATE_MASK])
+    assert torch.all(a[~batch[K.CANDIDATE_MASK]] == 0)
+    torch.testing.assert_close(a.sum(-1), torch.ones(4))
+
+
+def test_gradients_reach_every_trainable_parameter(
+    policy: LanguagePolicy, batch: dict[str, torch.Tensor]
+) -> None:
+    loss, _ = policy(batch)
+    loss.backward()
+    missing = [
+        n
+        for n, p in policy.named_parameters()
+        if p.requires_grad and (p.grad is None or not torch.any(p.grad != 0))
+    ]
+    assert missing == []
+
+
+def test_a_tiny_model_overfits_a_handful_of_demonstrations() -> None:
+    policy = make_policy(seed=1, controller_hidden=16)
+    batch = make_batch(b=4, t=30, seed=3)
+    opt = torch.optim.Adam(policy.parameters(), lr=3e-3)
+    _, first = policy(batch)
+    for _ in range(400):
+        loss, info = policy(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert info["next_step"] < 0.05 * first["next_step"]
+    assert info["next_step"] < 2e-3  # normalized units: ~2% of the range per step
+    assert info["attention_accuracy"] == 1.0
+
+
+def test_step_by_step_inference_matches_the_teacher_forced_pass() -> None:
+    policy = make_policy(seed=2)
+    policy.eval()
+    batch = make_batch(b=1, t=12, seed=5)
+    r = policy.normalizer(batch[K.STATES])
+    words = policy.words(batch[K.WORD_IDS])
+    e, _, _ = policy.semantic(words, batch[K.WORD_MASK], batch[K.FEATURES], batch[K.CANDIDATE_MASK])
+    nxt_seq, *_ = policy.controller(r, e)
+    hidden = policy.controller.initial_hidden(r[:, 0])
+    for t in range(12):
+        nxt, _, _, _, hidden = policy.controller.step(r[:, t], hidden, e)
+        torch.testing.assert_close(nxt, nxt_seq[:, t], atol=1e-5, rtol=1e-5)
+
+
+def test_reset_and_act_return_target_attention_phase_and_future(policy: LanguagePolicy) -> None:
+    features = np.random.default_rng(0).random((6, 5)).astype(np.float32)
+    mask = np.array([True, True, True, False, False, False])
+    attn = policy.reset(features, mask, "pick up the red cup", np.zeros(7))
+    assert attn.shape == (6,) and np.all(attn[3:] == 0)
+    out = policy.act(np.zeros(7))
+    assert out.target.shape == (7,) and out.trajectory.shape == (20, 7)
+    assert 0.0 <= out.phi <= 1.0
+
+
+def test_smoothing_leaves_joints_alone_and_ramps_the_gripper() -> None:
+    s = torch.zeros(1, 20, 7)
+    s[0, 10:, 6] = 1.0
+    s[0, :, 0] = torch.arange(20.0)
+    out = smooth_gripper(s, 5)
+    torch.testing.assert_close(out[..., :6], s[..., :6])
+    g = out[0, :, 6]
+    assert g[7] == 0 and 0 < g[9] < 1 and g[12] == 1
+    assert torch.all(g[1:] >= g[:-1])
