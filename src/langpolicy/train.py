@@ -1,0 +1,280 @@
+"""One readable training loop for the language-conditioned policy (resumable, logged)."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from langpolicy.errors import InvalidInputError
+from langpolicy.policy import batch as K
+from langpolicy.policy.checkpoint import load_policy, load_state, save_policy
+from langpolicy.policy.language import WordTable
+from langpolicy.policy.model import LanguagePolicy, PolicyConfig
+
+Sample = dict[str, Any]
+"""One sub-task sample: states (T, 7), sentence, features (C, 5), candidate_mask (C,),
+attention_label (int; -1 if the target matched no candidate)."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training recipe; every field can be overridden on the command line (--set k=v)."""
+
+    steps: int = 20_000
+    batch_size: int = 32
+    lr: float = 1e-3
+    """Adam; the paper used 1e-4 over ~200 epochs. The faster recipe: 1e-3, cosine decay."""
+    lr_min_fraction: float = 0.05
+    weight_decay: float = 0.0
+    grad_clip: float = 1.0
+    eval_every: int = 500
+    checkpoint_every: int = 500
+    log_every: int = 50
+    seed: int = 0
+    budget_minutes: float = 0.0
+    """Stop after this much wall-clock training (0: no limit); resumable like any stop."""
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch_size", "eval_every", "checkpoint_every", "log_every"):
+            if getattr(self, name) < 1:
+                raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.lr > 0:
+            raise InvalidInputError(f"lr must be > 0, got {self.lr}")
+
+    def with_overrides(self, pairs: Sequence[str]) -> TrainConfig:
+        """Apply `key=value` overrides; `policy.key=value` reaches the model config."""
+        cfg = self
+        for pair in pairs:
+            if "=" not in pair:
+                raise InvalidInputError(f"override must look like key=value, got {pair!r}")
+            key, raw = pair.split("=", 1)
+            target = cfg.policy if key.startswith("policy.") else cfg
+            name = key.removeprefix("policy.")
+            valid = {f.name: f for f in fields(target)}
+            if name not in valid or name in ("policy", "loss"):
+                raise InvalidInputError(
+                    f"unknown setting {key!r}; valid: {', '.join(sorted(valid))} "
+                    f"(model settings take the prefix policy.)"
+                )
+            current = getattr(target, name)
+            value: Any = raw
+            if isinstance(current, bool):
+                value = raw.lower() in ("1", "true", "yes")
+            elif isinstance(current, int):
+                value = int(raw)
+            elif isinstance(current, float):
+                value = float(raw)
+            if target is cfg.policy:
+                cfg = replace(cfg, policy=replace(cfg.policy, **{name: value}))
+            else:
+                cfg = replace(cfg, **{name: value})
+        return cfg
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def collate(samples: Sequence[Sample], words: WordTable) -> dict[str, torch.Tensor]:
+    """Pad a list of samples into a policy batch (keys and shapes: langpolicy.policy.batch)."""
+    b = len(samples)
+    lengths = torch.tensor([len(s["states"]) for s in samples])
+    t_max = int(lengths.max())
+    states = torch.zeros(b, t_max, 7)
+    for i, s in enumerate(samples):
+        x = torch.as_tensor(np.asarray(s["states"]), dtype=torch.float32)
+        states[i, : len(x)] = x
+        states[i, len(x) :] = x[-1]  # edge padding keeps the smoothing and targets sane
+    ids, wmask = words.ids([s["sentence"] for s in samples])
+    return {
+        K.WORD_IDS: ids,
+        K.WORD_MASK: wmask,
+        K.FEATURES: torch.as_tensor(
+            np.stack([s["features"] for s in samples]), dtype=torch.float32
+        ),
+        K.CANDIDATE_MASK: torch.as_tensor(np.stack([s["candidate_mask"] for s in samples])),
+        K.ATTENTION_LABEL: torch.tensor([int(s["attention_label"]) for s in samples]),
+        K.STATES: states,
+        K.MASK: torch.arange(t_max).unsqueeze(0) < lengths.unsqueeze(1),
+        K.LENGTH: lengths,
+    }
+
+
+def training_vocabulary(sentences: Sequence[str]) -> list[str]:
+    """Every word of the training sentences (the table's rows)."""
+    from langpolicy.lang.tokenize import tokenize
+
+    return sorted({w for s in sentences for w in tokenize(s)})
+
+
+class Trainer:
+    """Owns the model, optimizer and data order; `run()` trains to `steps` or the budget."""
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        train: Dataset[Sample],
+        validation: Dataset[Sample] | None,
+        out: str | Path,
+        glove_path: str | None = None,
+        log: Callable[[str], None] = print,
+    ) -> None:
+        self.cfg, self.train_set, self.val_set = cfg, train, validation
+        self.out = Path(out)
+        self.log = log
+        self.out.mkdir(parents=True, exist_ok=True)
+        torch.manual_seed(cfg.seed)
+        samples = [train[i] for i in range(len(train))]  # type: ignore[arg-type]
+        if not samples:
+            raise InvalidInputError("the training set is empty")
+        words = WordTable.build(
+            cfg.policy.encoder, training_vocabulary([s["sentence"] for s in samples]), glove_path
+        )
+        self.policy = LanguagePolicy(cfg.policy, words)
+        self.policy.normalizer.fit(np.concatenate([np.asarray(s["states"]) for s in samples]))
+        self._samples = samples
+        self.opt = torch.optim.Adam(
+            [p for p in self.policy.parameters() if p.requires_grad],
+            lr=cfg.lr,
+            weight_decay=cfg.weight_decay,
+        )
+        self.step = 0
+        self.best_val = math.inf
+        self.history: list[dict[str, float]] = []
+        self._gen = torch.Generator().manual_seed(cfg.seed)
+        self._order = torch.randperm(len(samples), generator=self._gen)
+        self._cursor = 0
+
+    # --- state -----------------------------------------------------------------------
+    def _lr(self) -> float:
+        c = self.cfg
+        progress = min(self.step / c.steps, 1.0)
+        return c.lr * (
+            c.lr_min_fraction + (1 - c.lr_min_fraction) * 0.5 * (1 + math.cos(math.pi * progress))
+        )
+
+    def save(self, name: str = "last") -> None:
+        extra = {"step": self.step, "best_val": self.best_val, "train": self.cfg.to_dict()}
+        save_policy(self.policy, self.out / f"{name}.safetensors", extra)
+        if name == "last":
+            state = {
+                "step": torch.tensor(self.step),
+                "best_val": torch.tensor(self.best_val),
+                "optimizer": self.opt.state_dict(),
+                "rng_torch": torch.get_rng_state(),
+                "data_gen": self._gen.get_state(),
+                "order": self._order,
+                "cursor": torch.tensor(self._cursor),
+            }
+            tmp = self.out / "state.pt.tmp"
+            torch.save(state, tmp)
+            tmp.replace(self.out / "state.pt")
+            (self.out / "history.json").write_text(json.dumps(self.history))
+
+    def resume(self) -> None:
+        """Continue exactly where `last` stopped: weights, optimizer, RNG and data order."""
+        saved = load_policy(self.out / "last.safetensors", expect=self.cfg.policy)
+        self.policy.load_state_dict(saved.state_dict())
+        state = load_state(self.out / "state.pt")
+        self.opt.load_state_dict(state["optimizer"])
+        torch.set_rng_state(state["rng_torch"])
+        self._gen.set_state(state["data_gen"])
+        self._order = state["order"]
+        self._cursor = int(state["cursor"])
+        self.step = int(state["step"])
+        self.best_val = float(state["best_val"])
+        hist = self.out / "history.json"
+        self.history = json.loads(hist.read_text()) if hist.is_file() else []
+
+    # --- loop ------------------------------------------------------------------------
+    def _next_batch(self) -> dict[str, torch.Tensor]:
+        n, bs = len(self._samples), self.cfg.batch_size
+        if self._cursor + bs > n:  # new epoch, new order
+            self._order = torch.randperm(n, generator=self._gen)
+            self._cursor = 0
+        idx = self._order[self._cursor : self._cursor + bs].tolist()
+        self._cursor += bs
+        return collate([self._samples[i] for i in idx], self.policy.words)
+
+    @torch.no_grad()
+    def validate(self) -> dict[str, float]:
+        if self.val_set is None or len(self.val_set) == 0:  # type: ignore[arg-type]
+            return {}
+        self.policy.eval()
+        loader = DataLoader(
+            self.val_set,
+            batch_size=64,
+            shuffle=False,
+            collate_fn=lambda s: collate(s, self.policy.words),
+        )
+        totals: dict[str, float] = {}
+        count = 0
+        for batch in loader:
+            _, info = self.policy(batch)
+            nb = int(batch[K.LENGTH].shape[0])
+            for k, v in info.items():
+                totals[k] = totals.get(k, 0.0) + v * nb
+            count += nb
+        self.policy.train()
+        return {k: v / count for k, v in totals.items()}
+
+    def run(self, until: int | None = None) -> dict[str, float]:
+        """Train to `cfg.steps` (or stop early at step `until`, as an interruption would)."""
+        from torch.utils.tensorboard import SummaryWriter
+        from tqdm import tqdm
+
+        cfg = self.cfg
+        writer = SummaryWriter(str(self.out / "tb"))
+        start = time.perf_counter()
+        bar = tqdm(total=cfg.steps, initial=self.step, desc="train", unit="step")
+        self.policy.train()
+        info: dict[str, float] = {}
+        stop = cfg.steps if until is None else min(until, cfg.steps)
+        while self.step < stop:
+            for g in self.opt.param_groups:
+                g["lr"] = self._lr()
+            loss, info = self.policy(self._next_batch())
+            self.opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.grad_clip)
+            self.opt.step()
+            self.step += 1
+            bar.update(1)
+            if self.step % cfg.log_every == 0:
+                for k, v in info.items():
+                    writer.add_scalar(f"train/{k}", v, self.step)
+                bar.set_postfix(loss=f"{info['loss']:.4f}", att=f"{info['attention_accuracy']:.2f}")
+            if self.step % cfg.eval_every == 0 or self.step == cfg.steps:
+                val = self.validate()
+                for k, v in val.items():
+                    writer.add_scalar(f"val/{k}", v, self.step)
+                row = {
+                    "step": self.step,
+                    "wall_s": time.perf_counter() - start,
+                    **{f"train_{k}": v for k, v in info.items()},
+                    **{f"val_{k}": v for k, v in val.items()},
+                }
+                self.history.append(row)
+                if val and val["loss"] < self.best_val:
+                    self.best_val = val["loss"]
+                    self.save("best")
+            if self.step % cfg.checkpoint_every == 0 or self.step in (cfg.steps, stop):
+                self.save("last")
+            if cfg.budget_minutes and time.perf_counter() - start > 60 * cfg.budget_minutes:
+                self.save("last")
+                self.log(f"stopped at step {self.step}: budget of {cfg.budget_minutes} min used")
+                break
+        bar.close()
+        writer.close()
+        if not (self.out / "best.safetensors").is_file():
+            self.save("best")
+        return info

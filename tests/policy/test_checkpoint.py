@@ -1,0 +1,42 @@
+"""Checkpoints round-trip, and damaged or mismatched ones fail with clear errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from langpolicy.policy.checkpoint import CheckpointError, load_policy, save_policy
+from langpolicy.policy.model import PolicyConfig
+
+from .conftest import make_batch, make_policy
+
+
+def test_a_saved_policy_loads_with_the_same_outputs_and_normalizer(tmp_path: Path) -> None:
+    policy = make_policy(seed=4)
+    policy.normalizer.fit(np.random.default_rng(0).random((50, 7)))
+    save_policy(policy, tmp_path / "p.safetensors", {"note": "x"})
+    loaded = load_policy(tmp_path / "p.safetensors")
+    batch = make_batch(b=2, t=10)
+    policy.eval()
+    torch.testing.assert_close(policy(batch)[0], loaded(batch)[0])
+    torch.testing.assert_close(policy.normalizer.low, loaded.normalizer.low)
+    assert loaded.words.vocab == policy.words.vocab
+
+
+def test_corrupted_or_missing_checkpoints_raise_checkpoint_error(tmp_path: Path) -> None:
+    with pytest.raises(CheckpointError, match="not found"):
+        load_policy(tmp_path / "none.safetensors")
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"\x00\x01garbage")
+    with pytest.raises(CheckpointError, match="not a readable"):
+        load_policy(bad)
+
+
+def test_a_checkpoint_of_another_config_names_both(tmp_path: Path) -> None:
+    save_policy(make_policy(), tmp_path / "p.safetensors")
+    other = PolicyConfig(encoder="trainable", controller_hidden=32)
+    with pytest.raises(CheckpointError, match="controller_hidden"):
+        load_policy(tmp_path / "p.safetensors", expect=other)

@@ -1,0 +1,83 @@
+"""The training loop: learns, resumes exactly, validates, and takes typed overrides."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from langpolicy.policy.model import PolicyConfig
+from langpolicy.train import TrainConfig, Trainer
+
+
+def samples(n: int, seed: int = 0) -> list[dict]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        t = int(rng.integers(20, 31))
+        phase = np.linspace(0, 1, t)[:, None]
+        states = np.zeros((t, 7), dtype=np.float32)
+        states[:, :6] = np.sin(phase * (1 + rng.random(6)))
+        states[t // 2 :, 6] = 1.0
+        features = np.zeros((6, 5), dtype=np.float32)
+        features[:3] = rng.random((3, 5))
+        color = ["red", "green", "blue"][i % 3]
+        out.append(
+            {
+                "states": states,
+                "sentence": f"pick up the {color} cup",
+                "features": features,
+                "candidate_mask": np.array([True] * 3 + [False] * 3),
+                "attention_label": i % 3,
+            }
+        )
+    return out
+
+
+def tiny(steps: int, **kw: object) -> TrainConfig:
+    return TrainConfig(
+        steps=steps,
+        batch_size=4,
+        lr=3e-3,
+        eval_every=5,
+        checkpoint_every=5,
+        log_every=5,
+        policy=PolicyConfig(encoder="trainable", trajectory_points=4),
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+def test_training_lowers_the_loss(tmp_path: Path) -> None:
+    trainer = Trainer(tiny(60), samples(12), samples(4, seed=1), tmp_path, log=lambda _: None)
+    first = trainer.validate()["loss"]
+    trainer.run()
+    assert trainer.validate()["loss"] < 0.5 * first
+    assert (tmp_path / "best.safetensors").is_file() and (tmp_path / "last.safetensors").is_file()
+    assert any((tmp_path / "tb").iterdir())
+
+
+def test_resume_gives_the_same_weights_as_an_uninterrupted_run(tmp_path: Path) -> None:
+    data = samples(10)
+    straight = Trainer(tiny(20), data, None, tmp_path / "a", log=lambda _: None)
+    straight.run()
+    first = Trainer(tiny(20), data, None, tmp_path / "b", log=lambda _: None)
+    first.run(until=7)  # interrupted at step 7 (between checkpoints): "last" is saved there
+    again = Trainer(tiny(20), data, None, tmp_path / "b", log=lambda _: None)
+    again.resume()
+    assert again.step == 7
+    again.run()
+    for (name, a), (_, b) in zip(
+        straight.policy.state_dict().items(), again.policy.state_dict().items(), strict=True
+    ):
+        torch.testing.assert_close(a, b, msg=f"parameter {name} differs after resume")
+
+
+def test_overrides_are_typed_and_unknown_keys_list_the_valid_ones() -> None:
+    cfg = TrainConfig().with_overrides(["batch_size=8", "lr=0.01", "policy.controller_hidden=16"])
+    assert cfg.batch_size == 8 and cfg.lr == 0.01 and cfg.policy.controller_hidden == 16
+    with pytest.raises(ValueError, match=r"valid: .*batch_size"):
+        TrainConfig().with_overrides(["bogus=1"])
+    with pytest.raises(ValueError, match="key=value"):
+        TrainConfig().with_overrides(["batch_size"])
