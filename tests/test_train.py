@@ -28,7 +28,7 @@ def samples(n: int, seed: int = 0) -> list[dict]:
             {
                 "states": states,
                 "sentence": f"pick up the {color} cup",
-                "features": features,
+                "F": features,
                 "candidate_mask": np.array([True] * 3 + [False] * 3),
                 "attention_label": i % 3,
             }

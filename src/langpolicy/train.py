@@ -21,8 +21,8 @@ from langpolicy.policy.language import WordTable
 from langpolicy.policy.model import LanguagePolicy, PolicyConfig
 
 Sample = dict[str, Any]
-"""One sub-task sample: states (T, 7), sentence, features (C, 5), candidate_mask (C,),
-attention_label (int; -1 if the target matched no candidate)."""
+"""One sub-task sample (langpolicy.data.dataset items): states (T, 7), sentence, F (C, 5),
+candidate_mask (C,), attention_label (int; -1 if the target matched no candidate)."""
 
 
 @dataclass(frozen=True)
@@ -98,9 +98,7 @@ def collate(samples: Sequence[Sample], words: WordTable) -> dict[str, torch.Tens
     return {
         K.WORD_IDS: ids,
         K.WORD_MASK: wmask,
-        K.FEATURES: torch.as_tensor(
-            np.stack([s["features"] for s in samples]), dtype=torch.float32
-        ),
+        K.FEATURES: torch.as_tensor(np.stack([s["F"] for s in samples]), dtype=torch.float32),
         K.CANDIDATE_MASK: torch.as_tensor(np.stack([s["candidate_mask"] for s in samples])),
         K.ATTENTION_LABEL: torch.tensor([int(s["attention_label"]) for s in samples]),
         K.STATES: states,
@@ -122,13 +120,15 @@ class Trainer:
     def __init__(
         self,
         cfg: TrainConfig,
-        train: Dataset[Sample],
-        validation: Dataset[Sample] | None,
+        train: Sequence[Sample] | Dataset[Sample],
+        validation: Sequence[Sample] | Dataset[Sample] | None,
         out: str | Path,
         glove_path: str | None = None,
         log: Callable[[str], None] = print,
+        extra: dict[str, Any] | None = None,
     ) -> None:
         self.cfg, self.train_set, self.val_set = cfg, train, validation
+        self.extra = dict(extra or {})
         self.out = Path(out)
         self.log = log
         self.out.mkdir(parents=True, exist_ok=True)
@@ -163,7 +163,12 @@ class Trainer:
         )
 
     def save(self, name: str = "last") -> None:
-        extra = {"step": self.step, "best_val": self.best_val, "train": self.cfg.to_dict()}
+        extra = {
+            **self.extra,
+            "step": self.step,
+            "best_val": self.best_val,
+            "train": self.cfg.to_dict(),
+        }
         save_policy(self.policy, self.out / f"{name}.safetensors", extra)
         if name == "last":
             state = {
@@ -211,7 +216,7 @@ class Trainer:
             return {}
         self.policy.eval()
         loader = DataLoader(
-            self.val_set,
+            self.val_set,  # type: ignore[arg-type]
             batch_size=64,
             shuffle=False,
             collate_fn=lambda s: collate(s, self.policy.words),
@@ -278,3 +283,36 @@ class Trainer:
         if not (self.out / "best.safetensors").is_file():
             self.save("best")
         return info
+
+
+def step_limits(samples: Sequence[Sample]) -> dict[str, int]:
+    """1.5x the longest training demonstration of each sub-task (the evaluation's limits)."""
+    out: dict[str, int] = {}
+    for name in ("pick", "pour"):
+        lengths = [len(s["states"]) for s in samples if s.get("subtask") == name]
+        if lengths:
+            out[f"max_{name}_steps"] = math.ceil(1.5 * max(lengths))
+    return out
+
+
+def train_on_dataset(
+    data: str | Path,
+    out: str | Path,
+    cfg: TrainConfig,
+    *,
+    resume: bool = False,
+    glove_path: str | None = None,
+) -> Trainer:
+    """Train on the train split of a dataset directory, validating on its validation split."""
+    from langpolicy.data.dataset import DatasetConfig, DemonstrationDataset
+
+    train = DemonstrationDataset(data, DatasetConfig(split="train"))
+    val = DemonstrationDataset(data, DatasetConfig(split="validation"))
+    train_samples = [train[i] for i in range(len(train))]
+    val_samples = [val[i] for i in range(len(val))]
+    extra = {"data": str(Path(data).resolve()), **step_limits(train_samples)}
+    trainer = Trainer(cfg, train_samples, val_samples or None, out, glove_path, extra=extra)
+    if resume:
+        trainer.resume()
+    trainer.run()
+    return trainer
