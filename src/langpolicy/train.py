@@ -295,22 +295,34 @@ def step_limits(samples: Sequence[Sample]) -> dict[str, int]:
     return out
 
 
+def load_samples(dirs: Sequence[str | Path], split: str | None) -> list[Sample]:
+    """All sub-task samples of one split from one or more dataset directories."""
+    from langpolicy.data.dataset import DatasetConfig, DemonstrationDataset
+
+    out: list[Sample] = []
+    for d in dirs:
+        ds = DemonstrationDataset(d, DatasetConfig(split=split))
+        out.extend(ds[i] for i in range(len(ds)))
+    return out
+
+
 def train_on_dataset(
-    data: str | Path,
+    data: Sequence[str | Path],
     out: str | Path,
     cfg: TrainConfig,
     *,
+    val_data: Sequence[str | Path] = (),
     resume: bool = False,
     glove_path: str | None = None,
 ) -> Trainer:
-    """Train on the train split of a dataset directory, validating on its validation split."""
-    from langpolicy.data.dataset import DatasetConfig, DemonstrationDataset
-
-    train = DemonstrationDataset(data, DatasetConfig(split="train"))
-    val = DemonstrationDataset(data, DatasetConfig(split="validation"))
-    train_samples = [train[i] for i in range(len(train))]
-    val_samples = [val[i] for i in range(len(val))]
-    extra = {"data": str(Path(data).resolve()), **step_limits(train_samples)}
+    """Train on the train split of dataset directories; validate on the validation split of
+    `val_data` (or of `data` when none is given). Train and validation never share a scene:
+    their seeds come from disjoint ranges (langpolicy.sim.seeds)."""
+    train_samples = load_samples(data, "train")
+    val_samples = load_samples(val_data or data, "validation")
+    if not train_samples:
+        raise InvalidInputError(f"no training samples (train split) in {list(map(str, data))}")
+    extra = {"data": [str(Path(d).resolve()) for d in data], **step_limits(train_samples)}
     trainer = Trainer(cfg, train_samples, val_samples or None, out, glove_path, extra=extra)
     if resume:
         trainer.resume()
