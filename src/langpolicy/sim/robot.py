@@ -22,6 +22,10 @@ JOINT_HIGH: Final[np.ndarray] = -JOINT_LOW
 # A ready pose above the table, gripper pointing forward and level.
 HOME_QPOS: Final[np.ndarray] = np.array([0.0, -1.9, 2.0, -0.1, 1.5708, 0.0])
 
+MAX_JOINT_SPEED: Final[np.ndarray] = np.array(
+    [np.pi, np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi]
+)
+"""The UR5e's joint speed limits (rad/s): 180 deg/s for the big joints, 360 for the wrist."""
 FINGER_OPEN: Final[float] = 0.045
 """Finger slide travel (m) when open; 0 is fully closed."""
 GRIPPER_FORCE: Final[float] = 30.0

@@ -12,7 +12,7 @@ from langpolicy.constants import CONTROL_DT, GRIPPER_CLOSE_THRESHOLD, N_DOF, N_J
 from langpolicy.errors import InvalidInputError, PhysicsError
 from langpolicy.sim.mjcf import PhysicsConfig, scene_xml
 from langpolicy.sim.objects import CUP_HEIGHT
-from langpolicy.sim.robot import FINGER_OPEN, HOME_QPOS, JOINT_NAMES
+from langpolicy.sim.robot import FINGER_OPEN, HOME_QPOS, JOINT_NAMES, MAX_JOINT_SPEED
 from langpolicy.sim.scene import Scene
 
 SETTLE_S: Final[float] = 0.15
@@ -117,8 +117,14 @@ class World:
 
     # --- control ---------------------------------------------------------------
     def apply_action(self, action: np.ndarray) -> None:
-        """Set servo targets from a 7-d action (6 joint targets, gripper command)."""
-        self.data.ctrl[self.arm_actuators] = action[:N_JOINTS]
+        """Set servo targets from a 7-d action (6 joint targets, gripper command).
+
+        Like a robot's driver, a target farther from the current angle than the joint's
+        speed limit allows in one control step is brought to that limit.
+        """
+        q = self.data.qpos[self.arm_qpos_adr]
+        reach = MAX_JOINT_SPEED * CONTROL_DT
+        self.data.ctrl[self.arm_actuators] = np.clip(action[:N_JOINTS], q - reach, q + reach)
         self.gripper_command = float(action[N_JOINTS])
         closed = self.gripper_command > GRIPPER_CLOSE_THRESHOLD
         self.data.ctrl[self.gripper_actuators] = 0.0 if closed else FINGER_OPEN
