@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any, Final, Protocol
 
@@ -11,7 +12,7 @@ from langpolicy.data.candidates import CandidateSlots
 from langpolicy.data.record import STREAM_LANGUAGE
 from langpolicy.errors import InvalidInputError
 from langpolicy.lang.describe import describe_pick, describe_pour
-from langpolicy.policy.model import LanguagePolicy
+from langpolicy.policy.model import ActOutput, LanguagePolicy
 from langpolicy.sim.env import ACTION_HIGH, ACTION_LOW, EnvConfig, TabletopEnv
 from langpolicy.sim.scene import Scene
 from langpolicy.sim.seeds import stream
@@ -23,6 +24,11 @@ PICK_JUDGE_STEPS: Final[int] = 20
 POUR_SETTLE_STEPS: Final[int] = 10
 """After the pour, particles in flight get 0.5 s to land before they are counted."""
 STREAM_EVAL_ORDER: Final[int] = 7
+
+
+Observer = Callable[[str, TabletopEnv, ActOutput, CandidateSlots], None]
+"""Called after every control step with the sub-task name, the env, the policy's output
+and the candidates (for videos and plots)."""
 
 
 class Perception(Protocol):
@@ -102,6 +108,8 @@ def _subtask(
     target: str,
     limit: int,
     cfg: RunnerConfig,
+    name: str,
+    observer: Observer | None,
 ) -> tuple[np.ndarray, SubtaskOutcome, bool]:
     image = env.render()
     slots = perception.candidates(env, image, target)
@@ -117,6 +125,8 @@ def _subtask(
         state, _, terminated, _, _ = env.step(action)
         steps += 1
         states.append(state.tolist())
+        if observer is not None:
+            observer(name, env, out, slots)
         if terminated:
             return state, SubtaskOutcome(text, ids, attention, attended, steps, False, states), True
         if out.phi >= cfg.phi_done:
@@ -136,6 +146,7 @@ def run_episode(
     cfg: RunnerConfig | None = None,
     env: TabletopEnv | None = None,
     heldout_words: bool = False,
+    observer: Observer | None = None,
 ) -> EpisodeOutcome:
     """The sequential task: pick sentence, then pour sentence from wherever the pick left
     the robot and the cup. Never ends on a simulator success signal."""
@@ -149,7 +160,16 @@ def run_episode(
     task = scene.task
     state, info = env.reset(options={"scene": scene})
     state, pick, blown = _subtask(
-        env, policy, perception, state, pick_text, task.cup, cfg.max_pick_steps, cfg
+        env,
+        policy,
+        perception,
+        state,
+        pick_text,
+        task.cup,
+        cfg.max_pick_steps,
+        cfg,
+        "pick",
+        observer,
     )
     if blown:
         return EpisodeOutcome(
@@ -173,7 +193,16 @@ def run_episode(
             )
     pick_success = bool(info["pick_success"])
     state, pour, blown = _subtask(
-        env, policy, perception, state, pour_text, task.bowl, cfg.max_pour_steps, cfg
+        env,
+        policy,
+        perception,
+        state,
+        pour_text,
+        task.bowl,
+        cfg.max_pour_steps,
+        cfg,
+        "pour",
+        observer,
     )
     if not blown:
         final = state.copy()

@@ -73,3 +73,20 @@ def boxes_from_segmentation(
             )
         )
     return out
+
+
+def project(
+    model: mujoco.MjModel, points: np.ndarray, width: int = IMAGE_WIDTH, height: int = IMAGE_HEIGHT
+) -> np.ndarray:
+    """Pixel coordinates (N, 2) of world points (N, 3) in the `main` camera's image."""
+    cam = model.camera(CAMERA_NAME)
+    pos = np.asarray(cam.pos)
+    flat = np.zeros(9)
+    mujoco.mju_quat2Mat(flat, np.asarray(cam.quat))
+    rot = flat.reshape(3, 3)  # camera axes (x right, y up, -z forward) as columns
+    local = (np.asarray(points, dtype=float) - pos) @ rot  # (N, 3) in the camera frame
+    f = 0.5 * height / np.tan(np.deg2rad(float(cam.fovy[0])) / 2)
+    depth = np.clip(-local[:, 2], 1e-6, None)
+    u = width / 2 + f * local[:, 0] / depth
+    v = height / 2 - f * local[:, 1] / depth
+    return np.stack([u, v], axis=1)
