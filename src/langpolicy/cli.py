@@ -50,6 +50,76 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return cmd_scene(ns)
 
 
+def _shard_arg(text: str) -> object:
+    from langpolicy.data.generate import parse_shard
+    from langpolicy.errors import InvalidInputError
+
+    try:
+        return parse_shard(text)
+    except InvalidInputError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    """Generate (or resume) a dataset of expert demonstrations."""
+    from langpolicy.data.generate import GenerateConfig, ShardSpec, generate
+
+    cfg = GenerateConfig(
+        out=Path(args.out),
+        episodes=args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        shard=args.shard or ShardSpec(),
+        chunk_size=args.chunk_size,
+        allow_test_seeds=args.allow_test_seeds,
+        heldout_words=args.heldout_words,
+        progress=not args.no_progress,
+    )
+    result = generate(cfg)
+    rate = (result.attempted - result.new_failures) / result.wall_s if result.wall_s else 0.0
+    state = "complete" if result.complete else f"incomplete: {result.reason}"
+    print(
+        f"dataset {result.out}: {state}; {result.episodes} episodes, "
+        f"{result.failures} expert failures\n"
+        f"this run: {result.attempted} seeds attempted, {result.new_failures} failed, "
+        f"chunks written {list(result.chunks_written)}"
+        + (f" (redone {list(result.chunks_redone)})" if result.chunks_redone else "")
+        + f", {result.wall_s:.1f} s, {rate:.2f} episodes/s"
+    )
+    return 0
+
+
+def cmd_dataset_stats(args: argparse.Namespace) -> int:
+    """Print a dataset's statistics and write its contact sheet."""
+    from langpolicy.data.stats import compute_stats, contact_sheet, format_stats
+
+    stats = compute_stats(Path(args.dir), verify=args.verify)
+    print(format_stats(stats))
+    if not args.no_contact_sheet:
+        print(f"contact sheet: {contact_sheet(Path(args.dir))}")
+    return 0
+
+
+def cmd_dataset_merge(args: argparse.Namespace) -> int:
+    """Merge shard directories into one dataset directory."""
+    from langpolicy.data.merge import merge
+
+    asm = merge([Path(s) for s in args.sources], Path(args.out))
+    state = "complete" if asm.complete else f"incomplete: {asm.reason}"
+    print(f"dataset {args.out}: {state}; {asm.episodes} episodes, {asm.failures} expert failures")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="langpolicy",
@@ -69,6 +139,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, default=None)
     p.add_argument("--image", metavar="PATH", default="langpolicy-demo/scene.png")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser(
+        "generate",
+        help="generate (or resume) a dataset: the first N seeds >= S whose expert succeeds",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="dataset directory")
+    p.add_argument("--episodes", type=_positive_int, required=True, metavar="N")
+    p.add_argument("--workers", type=_positive_int, default=1, metavar="K", help="processes")
+    p.add_argument("--seed", type=_seed, default=0, metavar="S", help="first seed (default 0)")
+    p.add_argument("--shard", type=_shard_arg, default=None, metavar="i/n", help="0-based shard")
+    p.add_argument(
+        "--chunk-size", type=_positive_int, default=50, metavar="C", help="seeds per file"
+    )
+    p.add_argument("--allow-test-seeds", action="store_true", help="allow seeds >= 1000000")
+    p.add_argument("--heldout-words", action="store_true", help="sentences use held-out words")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("dataset", help="inspect or merge datasets")
+    dsub = p.add_subparsers(dest="dataset_command", required=True)
+    q = dsub.add_parser("stats", help="print statistics and write DIR/contact_sheet.png")
+    q.add_argument("dir", metavar="DIR")
+    q.add_argument("--verify", action="store_true", help="recompute every chunk checksum")
+    q.add_argument("--no-contact-sheet", action="store_true")
+    q.set_defaults(func=cmd_dataset_stats)
+    q = dsub.add_parser("merge", help="copy the chunks of shard directories into one")
+    q.add_argument("sources", nargs="+", metavar="SRC")
+    q.add_argument("--out", required=True, metavar="DIR")
+    q.set_defaults(func=cmd_dataset_merge)
     return parser
 
 
