@@ -111,17 +111,8 @@ def test_a_command_is_required(capsys: pytest.CaptureFixture[str]) -> None:
     assert info.value.code == 2
 
 
-def test_demo_renders_the_given_seed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    png = tmp_path / "demo" / "scene.png"
-    payload = _run(capsys, "demo", "--seed", "11", "--image", str(png))
-    assert payload["seed"] == 11
-    assert [o["id"] for o in payload["objects"]] == list(sample_scene(11).ids)
-    with Image.open(png) as img:
-        assert img.size == (569, 320)
-
-
 def test_parser_defaults() -> None:
     args = build_parser().parse_args(["scene", "--seed", "4"])
     assert (args.seed, args.image, args.illumination) == (4, None, False)
     demo = build_parser().parse_args(["demo"])
-    assert demo.seed is None and demo.image == "langpolicy-demo/scene.png"
+    assert demo.seed is None and demo.model is None and demo.out == "langpolicy-demo"

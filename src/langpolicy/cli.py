@@ -41,13 +41,85 @@ def cmd_scene(args: argparse.Namespace) -> int:
     return 0
 
 
+SHIPPED_POLICY = Path(__file__).parent / "assets" / "policy.safetensors"
+
+
+def _model(path: str | None) -> Path:
+    model = Path(path) if path else SHIPPED_POLICY
+    if not model.is_file():
+        from langpolicy.errors import InvalidInputError
+
+        raise InvalidInputError(
+            f"no policy at {model}; train one with `langpolicy policy train` and pass --model"
+        )
+    return model
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
-    """Until the policy lands: render a random scene and print its objects."""
+    """The main job: a random scene, a generated command, the film and plots, the result."""
     import numpy as np
 
-    seed = args.seed if args.seed is not None else int(np.random.default_rng().integers(0, 900_000))
-    ns = argparse.Namespace(seed=seed, image=args.image, illumination=False)
-    return cmd_scene(ns)
+    from langpolicy.evaluate.command import run_command
+    from langpolicy.evaluate.runner import generated_texts
+    from langpolicy.sim.scene import sample_scene
+
+    seed = args.seed
+    if seed is None:
+        seed = int(np.random.default_rng().integers(1_000_000, 2_000_000))  # an unseen scene
+    pick, pour = generated_texts(sample_scene(seed))
+    print(f'scene {seed}: "{pick}", then "{pour}"')
+    report = run_command(_model(args.model), pick, pour, seed, args.out)
+    for line in report.lines:
+        print(line)
+    print(f"wrote {', '.join(report.summary['files'].values())}")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from langpolicy.evaluate.command import run_command
+
+    report = run_command(
+        _model(args.model), args.text, args.then, args.seed, args.out, video=not args.no_video
+    )
+    for line in report.lines:
+        print(line)
+    print(f"wrote {', '.join(report.summary['files'].values())}")
+    return 0
+
+
+def cmd_policy_train(args: argparse.Namespace) -> int:
+    from langpolicy.policy.model import PolicyConfig
+    from langpolicy.train import TrainConfig, train_on_dataset
+
+    cfg = TrainConfig(policy=PolicyConfig(encoder=args.encoder)).with_overrides(args.set or [])
+    trainer = train_on_dataset(
+        args.data,
+        args.out,
+        cfg,
+        val_data=args.val_data or (),
+        resume=args.resume,
+        glove_path=args.glove,
+    )
+    last = trainer.history[-1] if trainer.history else {}
+    print(json.dumps({"step": trainer.step, "best_val_loss": trainer.best_val, **last}, indent=2))
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from langpolicy.evaluate.evaluate import evaluate_seeds, print_table, write_results
+
+    result = evaluate_seeds(
+        _model(args.model),
+        args.seed,
+        args.episodes,
+        workers=args.workers,
+        heldout_words=args.heldout_words,
+        allow_validation=args.validation,
+        expert_filter=not args.no_expert_filter,
+    )
+    write_results(result, args.out)
+    print_table(result["metrics"])
+    return 0
 
 
 def _shard_arg(text: str) -> object:
@@ -135,10 +207,64 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_scene)
 
-    p = sub.add_parser("demo", help="the main job: a random scene, rendered and described")
-    p.add_argument("--seed", type=_seed, default=None)
-    p.add_argument("--image", metavar="PATH", default="langpolicy-demo/scene.png")
+    p = sub.add_parser("demo", help="the main job: the shipped policy on a random new scene")
+    p.add_argument(
+        "--seed", type=_seed, default=None, help="scene seed (default: a random test seed)"
+    )
+    p.add_argument("--model", default=None, help="policy (default: the shipped one)")
+    p.add_argument("--out", default="langpolicy-demo", metavar="DIR")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("run", help="give the robot a sentence and watch what it does and why")
+    p.add_argument("text", help='the pick command, e.g. "pick up the green cup"')
+    p.add_argument("--then", default=None, help="the pour command (default: generated)")
+    p.add_argument("--seed", type=_seed, required=True, help="scene seed")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--model", default=None, help="policy (default: the shipped one)")
+    p.add_argument("--no-video", action="store_true")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("policy", help="train the language-conditioned policy")
+    psub = p.add_subparsers(dest="policy_command", required=True)
+    q = psub.add_parser("train", help="train on dataset directories (resumable)")
+    q.add_argument("--data", nargs="+", required=True, metavar="DIR")
+    q.add_argument(
+        "--val-data",
+        nargs="*",
+        default=None,
+        metavar="DIR",
+        help="validation datasets (default: the validation split of --data)",
+    )
+    q.add_argument("--out", required=True, metavar="RUN")
+    q.add_argument("--encoder", default="minilm", choices=("minilm", "glove", "trainable"))
+    q.add_argument("--glove", default=None, metavar="PATH", help="GloVe text file")
+    q.add_argument(
+        "--set",
+        nargs="*",
+        metavar="KEY=VALUE",
+        help="config overrides, e.g. steps=4000 batch_size=64 policy.controller_hidden=32",
+    )
+    q.add_argument("--resume", action="store_true", help="continue RUN/last exactly")
+    q.set_defaults(func=cmd_policy_train)
+
+    p = sub.add_parser("evaluate", help="closed-loop evaluation on test scenes")
+    p.add_argument("--model", default=None, help="policy (default: the shipped one)")
+    p.add_argument("--episodes", type=_positive_int, default=100, metavar="N")
+    p.add_argument("--seed", type=_seed, default=1_000_000, metavar="S")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--workers", type=_positive_int, default=2, metavar="K")
+    p.add_argument("--heldout-words", action="store_true")
+    p.add_argument(
+        "--validation",
+        action="store_true",
+        help="allow validation seeds (900000-999999) for model selection",
+    )
+    p.add_argument(
+        "--no-expert-filter",
+        action="store_true",
+        help="do not skip seeds whose expert demonstration fails",
+    )
+    p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(
         "generate",

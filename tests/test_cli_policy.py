@@ -1,0 +1,122 @@
+"""Smoke runs of `langpolicy run` and `langpolicy evaluate` write every file they promise."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from langpolicy.cli import main
+from langpolicy.policy.checkpoint import save_policy
+from policy.conftest import make_policy
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("model") / "tiny.safetensors"
+    save_policy(make_policy(), path, {"max_pick_steps": 6, "max_pour_steps": 6})
+    return path
+
+
+def test_run_writes_film_plots_and_summary(
+    tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(
+        [
+            "run",
+            "pick up the red cup",
+            "--then",
+            "pour it all into the bowl",
+            "--seed",
+            "1000005",
+            "--out",
+            str(tmp_path),
+            "--model",
+            str(tiny_model),
+        ]
+    )
+    assert code == 0
+    for name in ("episode.mp4", "attention.png", "trajectories.png", "summary.json"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["pick_text"] == "pick up the red cup"
+    assert set(summary["attended"]) == {"pick", "pour"}
+    out = capsys.readouterr().out
+    assert "pick:" in out and "pour:" in out
+
+
+def test_evaluate_writes_metrics_and_one_line_per_episode(tiny_model: Path, tmp_path: Path) -> None:
+    code = main(
+        [
+            "evaluate",
+            "--model",
+            str(tiny_model),
+            "--episodes",
+            "2",
+            "--seed",
+            "1000000",
+            "--workers",
+            "1",
+            "--no-expert-filter",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    for key in (
+        "n",
+        "pick",
+        "pour",
+        "seq",
+        "pour_given_pick",
+        "attention_accuracy",
+        "n_skipped",
+        "n_blowup",
+        "n_timeout",
+        "success_constants",
+    ):
+        assert key in metrics, key
+    assert metrics["n"] == 2 and set(metrics["seq"]) == {"rate", "ci95", "n"}
+    lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
+    assert [json.loads(x)["seed"] for x in lines] == [1000000, 1000001]
+    assert {"pick_success", "pour_success", "cup", "bowl", "quantity"} <= set(json.loads(lines[0]))
+
+
+def test_evaluate_refuses_training_seeds(
+    tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert (
+        main(["evaluate", "--model", str(tiny_model), "--seed", "5", "--out", str(tmp_path)]) == 2
+    )
+    assert "must be >= 1000000" in capsys.readouterr().err
+
+
+def test_run_without_a_model_says_how_to_get_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(
+        [
+            "run",
+            "pick up the cup",
+            "--seed",
+            "1000000",
+            "--out",
+            str(tmp_path),
+            "--model",
+            str(tmp_path / "missing.safetensors"),
+        ]
+    )
+    assert code == 2
+    assert "policy train" in capsys.readouterr().err
+
+
+def test_demo_runs_a_policy_on_a_new_scene_and_writes_its_files(
+    tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert (
+        main(["demo", "--seed", "1000007", "--model", str(tiny_model), "--out", str(tmp_path)]) == 0
+    )
+    assert (tmp_path / "episode.mp4").is_file() and (tmp_path / "summary.json").is_file()
+    assert "scene 1000007" in capsys.readouterr().out
