@@ -40,6 +40,8 @@ class TrainConfig:
     checkpoint_every: int = 500
     log_every: int = 50
     seed: int = 0
+    threads: int = 1
+    """torch intra-op threads; the GRU's small per-step ops run fastest on one (measured)."""
     budget_minutes: float = 0.0
     """Stop after this much wall-clock training (0: no limit); resumable like any stop."""
     policy: PolicyConfig = field(default_factory=PolicyConfig)
@@ -238,6 +240,7 @@ class Trainer:
         from tqdm import tqdm
 
         cfg = self.cfg
+        torch.set_num_threads(cfg.threads)
         writer = SummaryWriter(str(self.out / "tb"))
         start = time.perf_counter()
         bar = tqdm(total=cfg.steps, initial=self.step, desc="train", unit="step")
