@@ -103,3 +103,16 @@ def test_smoothing_leaves_joints_alone_and_ramps_the_gripper() -> None:
     g = out[0, :, 6]
     assert g[7] == 0 and 0 < g[9] < 1 and g[12] == 1
     assert torch.all(g[1:] >= g[:-1])
+
+
+def test_onehot_class_encoding_feeds_23_class_dims_and_the_box() -> None:
+    policy = make_policy(seed=0, class_encoding="onehot")
+    f = torch.zeros(1, 3, 5)
+    f[0, 0] = torch.tensor([0.0, 0.1, 0.2, 0.3, 0.4])  # cup-red (class 0)
+    f[0, 1] = torch.tensor([22 / 22, 0.5, 0.5, 0.6, 0.6])  # the last class
+    enc = policy.encode_features(f)
+    assert enc.shape == (1, 3, 27)
+    assert enc[0, 0, 0] == 1 and enc[0, 1, 22] == 1 and enc[0, 2].abs().sum() == 0
+    torch.testing.assert_close(enc[0, :, 23:], f[0, :, 1:])
+    loss, _ = policy(make_batch())
+    assert torch.isfinite(loss)

@@ -20,6 +20,8 @@ from langpolicy.policy.losses import LossWeights, attention_loss, masked_mse
 from langpolicy.policy.normalize import Normalizer
 
 MODEL_VERSION = 1
+CLASS_ENCODINGS = ("index", "onehot")
+N_CLASSES = 23
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,10 @@ class PolicyConfig:
     task_dim: int = 32
     raw_task: bool = False
     """Feed the controller [e', s] as the released code did, instead of e = ReLU(W[e', s])."""
+    class_encoding: str = "index"
+    """"index": f = [class / 22, box] as the paper; "onehot": [one-hot class (23), box]
+    (a deviation: the attention no longer has to untangle colour, size and shape from one
+    number)."""
     controller_hidden: int = 7
     mlp_width: int = 77
     n_basis: int = 11
@@ -55,6 +61,10 @@ class PolicyConfig:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.trajectory_points < 0:
             raise InvalidInputError(f"trajectory_points must be >= 0, got {self.trajectory_points}")
+        if self.class_encoding not in CLASS_ENCODINGS:
+            raise InvalidInputError(
+                f"class_encoding must be one of {CLASS_ENCODINGS}, got {self.class_encoding!r}"
+            )
         if self.gripper_smoothing < 1 or self.gripper_smoothing % 2 == 0:
             raise InvalidInputError(
                 f"gripper_smoothing must be an odd number >= 1, got {self.gripper_smoothing}"
@@ -98,9 +108,10 @@ class LanguagePolicy(nn.Module):
         self.config = config
         self.words = words
         self.normalizer = Normalizer(N_DOF)
+        feature_dim = 5 if config.class_encoding == "index" else N_CLASSES + 4
         self.semantic = SemanticModel(
             words.dim,
-            5,
+            feature_dim,
             config.sentence_dim,
             config.attention_dim,
             config.task_dim,
@@ -123,7 +134,10 @@ class LanguagePolicy(nn.Module):
         cfg = self.config
         words = self.words(batch[K.WORD_IDS])  # (B, L, d)
         e, attn, logits = self.semantic(
-            words, batch[K.WORD_MASK], batch[K.FEATURES], batch[K.CANDIDATE_MASK]
+            words,
+            batch[K.WORD_MASK],
+            self.encode_features(batch[K.FEATURES]),
+            batch[K.CANDIDATE_MASK],
         )
         r = self.normalizer(smooth_gripper(batch[K.STATES], cfg.gripper_smoothing))  # (B,T,D)
         mask = batch[K.MASK]  # (B, T)
@@ -163,6 +177,15 @@ class LanguagePolicy(nn.Module):
         }
         return loss, info
 
+    def encode_features(self, f: torch.Tensor) -> torch.Tensor:
+        """Candidates (..., 5) = [class / 22, box] -> what the attention sees."""
+        if self.config.class_encoding == "index":
+            return f
+        idx = (f[..., 0] * (N_CLASSES - 1)).round().long().clamp(0, N_CLASSES - 1)
+        onehot = F.one_hot(idx, N_CLASSES).to(f.dtype)
+        present = (f.abs().sum(-1, keepdim=True) > 0).to(f.dtype)  # empty slots stay zero
+        return torch.cat([onehot * present, f[..., 1:]], dim=-1)  # (..., 27)
+
     def _whole_trajectory_loss(
         self, r: torch.Tensor, w: torch.Tensor, mask: torch.Tensor, length: torch.Tensor
     ) -> torch.Tensor:
@@ -191,7 +214,10 @@ class LanguagePolicy(nn.Module):
         ids, wmask = self.words.ids([sentence], extend=True, warn=True)
         words = self.words(ids)
         e, attn, _ = self.semantic(
-            words, wmask, torch.as_tensor(f).unsqueeze(0), torch.as_tensor(m).unsqueeze(0)
+            words,
+            wmask,
+            self.encode_features(torch.as_tensor(f).unsqueeze(0)),
+            torch.as_tensor(m).unsqueeze(0),
         )
         self._e = e
         r0 = self.normalizer(torch.as_tensor(_state(state)).unsqueeze(0))
