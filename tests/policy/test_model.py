@@ -116,3 +116,11 @@ def test_onehot_class_encoding_feeds_23_class_dims_and_the_box() -> None:
     torch.testing.assert_close(enc[0, :, 23:], f[0, :, 1:])
     loss, _ = policy(make_batch())
     assert torch.isfinite(loss)
+
+
+def test_inference_phase_never_stalls_on_a_constant_state(policy: LanguagePolicy) -> None:
+    features = np.random.default_rng(1).random((6, 5)).astype(np.float32)
+    policy.reset(features, np.ones(6, dtype=bool), "pour it all", np.zeros(7))
+    phis = [policy.act(np.zeros(7)).phi for _ in range(30)]  # the robot does not move
+    steps = np.diff(phis)
+    assert np.all(steps > 0)  # at least phase_floor * delta_phi per step

@@ -126,6 +126,10 @@ class LanguagePolicy(nn.Module):
         )
         self._e: torch.Tensor | None = None
         self._hidden: torch.Tensor | None = None
+        self._phi: torch.Tensor | None = None
+        self.monotone_phase = True
+        self.phase_floor = 0.5
+        """Least phase progress per step, as a share of delta_phi (with monotone_phase)."""
         self._attention: np.ndarray | None = None
 
     # --- training ------------------------------------------------------------------
@@ -222,6 +226,7 @@ class LanguagePolicy(nn.Module):
         self._e = e
         r0 = self.normalizer(torch.as_tensor(_state(state)).unsqueeze(0))
         self._hidden = self.controller.initial_hidden(r0)
+        self._phi = None
         self._attention = attn[0].numpy()
         return self._attention.copy()
 
@@ -231,7 +236,15 @@ class LanguagePolicy(nn.Module):
         if self._e is None or self._hidden is None or self._attention is None:
             raise InvalidInputError("call reset(...) before act(...)")
         r = self.normalizer(torch.as_tensor(_state(state)).unsqueeze(0))  # (1, D)
-        nxt, w, phi, _, self._hidden = self.controller.step(r, self._hidden, self._e)
+        nxt, w, phi, delta, self._hidden = self.controller.step(r, self._hidden, self._e)
+        if self.monotone_phase:
+            # Deviation (inference only): the phase never stalls. Where the demonstrations
+            # hold still (the pour), the state alone cannot tell the phase, and the
+            # predicted phi can settle on a fixed point; phi_t >= phi_{t-1} + k delta_phi.
+            if self._phi is not None:
+                phi = torch.maximum(phi, self._phi + self.phase_floor * delta)
+            nxt = self.controller.primitive((phi + delta).unsqueeze(-1), w).squeeze(-2)
+            self._phi = phi
         phases = torch.linspace(float(phi[0]), 1.0, horizon).unsqueeze(0)  # (1, P)
         traj = self.controller.primitive(phases, w)  # (1, P, D)
         return ActOutput(
