@@ -136,6 +136,19 @@ def _subtask(
     return state, outcome, False
 
 
+def _hold(
+    env: TabletopEnv, state: np.ndarray, steps: int
+) -> tuple[np.ndarray, dict[str, Any], bool]:
+    """Hold the current state as the target for `steps`; returns (state, info, blown up)."""
+    target = np.clip(state, ACTION_LOW, ACTION_HIGH)
+    info: dict[str, Any] = {}
+    for _ in range(steps):
+        state, _, terminated, _, info = env.step(target)
+        if terminated:
+            return state, info, True
+    return state, info, False
+
+
 def run_episode(
     policy: LanguagePolicy,
     scene: Scene,
@@ -175,22 +188,11 @@ def run_episode(
         return EpisodeOutcome(
             scene.seed, task.cup, task.bowl, task.quantity, pick, None, False, False, {}, "blowup"
         )
-    hold = state.copy()
-    for _ in range(PICK_JUDGE_STEPS):  # judged over the following second
-        state, _, terminated, _, info = env.step(np.clip(hold, ACTION_LOW, ACTION_HIGH))
-        if terminated:
-            return EpisodeOutcome(
-                scene.seed,
-                task.cup,
-                task.bowl,
-                task.quantity,
-                pick,
-                None,
-                False,
-                False,
-                {},
-                "blowup",
-            )
+    state, info, blown = _hold(env, state, PICK_JUDGE_STEPS)  # judged over the next second
+    if blown:
+        return EpisodeOutcome(
+            scene.seed, task.cup, task.bowl, task.quantity, pick, None, False, False, {}, "blowup"
+        )
     pick_success = bool(info["pick_success"])
     state, pour, blown = _subtask(
         env,
@@ -205,12 +207,7 @@ def run_episode(
         observer,
     )
     if not blown:
-        final = state.copy()
-        for _ in range(POUR_SETTLE_STEPS):
-            state, _, terminated, _, info = env.step(np.clip(final, ACTION_LOW, ACTION_HIGH))
-            if terminated:
-                blown = True
-                break
+        state, info, blown = _hold(env, state, POUR_SETTLE_STEPS)
     status = "blowup" if blown else ("timeout" if pick.timed_out or pour.timed_out else "ok")
     particles = info.get("particles", {}) if not blown else {}
     pour_success = bool(info.get("pour_success", False)) and not blown
