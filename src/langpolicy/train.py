@@ -30,7 +30,7 @@ class TrainConfig:
     """Training recipe; every field can be overridden on the command line (--set k=v)."""
 
     steps: int = 20_000
-    batch_size: int = 32
+    batch_size: int = 64
     lr: float = 1e-3
     """Adam; the paper used 1e-4 over ~200 epochs. The faster recipe: 1e-3, cosine decay."""
     lr_min_fraction: float = 0.05
