@@ -57,7 +57,6 @@ class IKSolver:
         err_p, err_r = np.inf, np.inf
         quat_target = np.empty(4)
         quat_now = np.empty(4)
-        quat_err = np.empty(4)
         rot_vec = np.zeros(3)
         if rotation is not None:
             mujoco.mju_mat2Quat(quat_target, np.asarray(rotation, dtype=float).ravel())
@@ -85,7 +84,6 @@ class IKSolver:
             if step > 0.3:
                 dq *= 0.3 / step
             q = np.clip(q + dq, JOINT_LOW, JOINT_HIGH)
-        del quat_err
         return IKResult(q, err_p, err_r, bool(err_p < 10 * pos_tol and err_r < 10 * rot_tol))
 
 

@@ -67,10 +67,10 @@ class _Builder:
         self.ik, self.q, self.g, self.rng, self.cfg = ik, np.array(q0, float), g0, rng, cfg
         self.rows: list[np.ndarray] = []
 
-    def _steps(self, n: int) -> int:
+    def steps(self, n: int) -> int:
         return max(2, round(n * (1.0 + self.rng.uniform(-1, 1) * self.cfg.speed_jitter)))
 
-    def _solve(self, p: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    def solve(self, p: np.ndarray, rot: np.ndarray) -> np.ndarray:
         res = self.ik.solve(p, rot, self.q)
         if not res.converged:
             raise PlanningError(f"no IK solution for tool at {np.round(p, 3).tolist()}")
@@ -78,8 +78,8 @@ class _Builder:
 
     def joint_move(self, p: np.ndarray, rot: np.ndarray, n: int) -> None:
         """Smooth joint-space move to a tool pose."""
-        q1 = self._solve(p, rot)
-        for s in _minimum_jerk(self._steps(n)):
+        q1 = self.solve(p, rot)
+        for s in _minimum_jerk(self.steps(n)):
             self.rows.append(np.r_[self.q + s * (q1 - self.q), self.g])
         self.q = q1
 
@@ -94,14 +94,14 @@ class _Builder:
         approach: np.ndarray | None = None,
     ) -> None:
         """Straight tool-space line (and optional tilt about the tool axis)."""
-        for s in _minimum_jerk(self._steps(n)):
+        for s in _minimum_jerk(self.steps(n)):
             p = p0 + s * (p1 - p0)
             rot = (
                 rot0
                 if tilt is None or approach is None
                 else side_grasp_rotation(approach, tilt[0] + s * (tilt[1] - tilt[0]))
             )
-            self.q = self._solve(p, rot)
+            self.q = self.solve(p, rot)
             self.rows.append(np.r_[self.q, self.g])
 
     def hold(self, n: int, g: float | None = None) -> None:
@@ -228,7 +228,7 @@ class PourPlan:
         b.line(tool0, np.r_[tool0[:2], c.carry_height], rot0, 10)
         b.joint_move(self._pose, side_grasp_rotation(v), 40)
         self.carry = b.array()  # (Tc, 7)
-        n_tilt = b._steps(c.tilt_steps)
+        n_tilt = b.steps(c.tilt_steps)
         if scene.task.quantity == "some":
             # Smoothly to just before the spill angle, then creep on: the rollout turns
             # back once enough has left, wherever this cup's threshold happens to be.
@@ -244,7 +244,7 @@ class PourPlan:
             self.angles = self.max_angle * _minimum_jerk(n_tilt)  # (Tt,)
         tilt_rows = []
         for a in self.angles:
-            b.q = b._solve(self._pose, side_grasp_rotation(v, float(a)))
+            b.q = b.solve(self._pose, side_grasp_rotation(v, float(a)))
             tilt_rows.append(np.r_[b.q, 1.0])
         self.tilt = np.array(tilt_rows)  # (Tt, 7)
         self.hold_steps = c.pour_hold_steps

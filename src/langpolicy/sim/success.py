@@ -129,6 +129,9 @@ class PickDetector:
         self.needed_steps = round(PICK_HOLD_S * CONTROL_HZ)
         self.streak = 0
         self.succeeded = False
+        self.last_held = self.held()
+        self.last_lift = self.lift()
+        """The readings of the latest update (or of the start), so nobody reads them twice."""
 
     def held(self) -> bool:
         left, right = fingers_touch(self.world, self.cup_id)
@@ -139,7 +142,8 @@ class PickDetector:
 
     def update(self) -> bool:
         """Call once per control step; returns whether the pick has succeeded so far."""
-        if self.held() and self.lift() >= PICK_MIN_LIFT_M:
+        self.last_held, self.last_lift = self.held(), self.lift()
+        if self.last_held and self.last_lift >= PICK_MIN_LIFT_M:
             self.streak += 1
         else:
             self.streak = 0
