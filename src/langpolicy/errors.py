@@ -24,6 +24,10 @@ class UnknownNameError(InvalidInputError, KeyError):
         return str(self.args[0])
 
 
+class CheckpointError(LangPolicyError):
+    """A checkpoint is missing, corrupted, or of another model version or config."""
+
+
 class PhysicsError(LangPolicyError, RuntimeError):
     """The simulation became invalid (NaN state, MuJoCo warning)."""
 

@@ -11,13 +11,9 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
-from langpolicy.errors import InvalidInputError, LangPolicyError
+from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.model import MODEL_VERSION, LanguagePolicy, PolicyConfig
-
-
-class CheckpointError(LangPolicyError):
-    """A checkpoint is missing, corrupted, or of another model version or config."""
 
 
 def save_policy(

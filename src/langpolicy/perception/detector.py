@@ -1,0 +1,149 @@
+"""The trained detector: image -> detections; its checkpoint; and the perception it feeds."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+import torch
+from safetensors import SafetensorError, safe_open
+from safetensors.torch import load_file, save_file
+
+from langpolicy.data.candidates import CandidateSlots, candidate_slots
+from langpolicy.errors import CheckpointError, InvalidInputError
+from langpolicy.perception.detection import Detection, match_detections
+from langpolicy.perception.network import DetectorNet, NetworkConfig
+from langpolicy.perception.preprocess import to_input
+from langpolicy.perception.targets import DecodeConfig, decode
+
+DETECTOR_VERSION: Final[int] = 1
+SHIPPED_DETECTOR: Final[Path] = (
+    Path(__file__).resolve().parent.parent / "assets" / "detector.safetensors"
+)
+
+
+class Detector:
+    """A DetectorNet with its decoding: camera images in, detections (best first) out."""
+
+    def __init__(self, net: DetectorNet, decode_config: DecodeConfig | None = None) -> None:
+        self.net = net.eval()
+        self.decode_config = decode_config or DecodeConfig()
+
+    @property
+    def config(self) -> NetworkConfig:
+        return self.net.config
+
+    @torch.inference_mode()
+    def detect_batch(self, images: np.ndarray) -> list[list[Detection]]:
+        """(B, 320, 569, 3) uint8 camera images -> per image up to 6 detections, best first."""
+        cfg = self.config
+        x = to_input(images, (cfg.input_height, cfg.input_width))  # (B, 3, h, w)
+        return decode(self.net(x), self.decode_config)
+
+    def detect(self, image: np.ndarray) -> list[Detection]:
+        """One (320, 569, 3) uint8 camera image -> up to 6 detections, best first."""
+        if not isinstance(image, np.ndarray) or image.ndim != 3:
+            shape = getattr(image, "shape", None)
+            raise InvalidInputError(f"detect takes one (H, W, 3) image, got shape {shape}")
+        return self.detect_batch(image)[0]
+
+
+def save_detector(
+    detector: Detector, path: str | Path, extra: dict[str, Any] | None = None
+) -> None:
+    """Write `path` (.safetensors) atomically; the header holds the configs to rebuild it."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "detector_version": str(DETECTOR_VERSION),
+        "network": json.dumps(detector.config.to_dict()),
+        "decode": json.dumps(asdict(detector.decode_config)),
+        "extra": json.dumps(extra or {}),
+    }
+    tensors = {k: v.detach().contiguous() for k, v in detector.net.state_dict().items()}
+    tmp = p.with_name(p.name + ".tmp")
+    save_file(tensors, str(tmp), metadata=meta)
+    os.replace(tmp, p)
+
+
+def detector_header(path: str | Path) -> dict[str, str]:
+    p = Path(path)
+    if not p.is_file():
+        raise CheckpointError(f"detector checkpoint not found: {p}")
+    if p.stat().st_size == 0:
+        raise CheckpointError(f"{p} is empty, not a detector checkpoint")
+    try:
+        with safe_open(str(p), framework="pt") as fh:
+            return dict(fh.metadata() or {})
+    except (SafetensorError, OSError, ValueError) as err:
+        raise CheckpointError(f"{p} is not a readable detector checkpoint ({err})") from err
+
+
+def load_detector(path: str | Path | None = None) -> Detector:
+    """Rebuild a detector from `path` (the shipped one when None)."""
+    p = Path(path) if path is not None else SHIPPED_DETECTOR
+    meta = detector_header(p)
+    if meta.get("detector_version") != str(DETECTOR_VERSION):
+        raise CheckpointError(
+            f"{p} holds detector version {meta.get('detector_version')!r}; this langpolicy "
+            f"reads version {DETECTOR_VERSION}"
+            + (" (is it a policy checkpoint?)" if "model_version" in meta else "")
+        )
+    try:
+        net_cfg = NetworkConfig.from_dict(json.loads(meta["network"]))
+        dec_cfg = DecodeConfig(**json.loads(meta["decode"]))
+    except (KeyError, ValueError, TypeError) as err:
+        raise CheckpointError(f"{p}: damaged detector header ({err})") from err
+    net = DetectorNet(net_cfg)
+    try:
+        net.load_state_dict(load_file(str(p)))
+    except (SafetensorError, RuntimeError, OSError) as err:
+        raise CheckpointError(f"{p}: detector weights do not load ({err})") from err
+    return Detector(net, dec_cfg)
+
+
+def detector_extra(path: str | Path | None = None) -> dict[str, Any]:
+    p = Path(path) if path is not None else SHIPPED_DETECTOR
+    out: dict[str, Any] = json.loads(detector_header(p).get("extra", "{}"))
+    return out
+
+
+class DetectorPerception:
+    """Candidates from the detector, ordered by confidence (the paper's F).
+
+    A candidate's object id comes from matching its box to the scene's objects (IoU >= 0.5,
+    Hungarian), not from its predicted class: that says which object the policy attended to.
+    A detection that matches nothing gets the id ``unmatched:<predicted class>``.
+    """
+
+    name = "detector"
+
+    def __init__(self, detector: Detector) -> None:
+        self.detector = detector
+        self.last_detections: list[Detection] = []
+
+    @classmethod
+    def load(
+        cls, path: str | Path | None = None, rng: np.random.Generator | None = None
+    ) -> DetectorPerception:
+        """`rng` is accepted for parity with the oracle; the detector's order is its
+        confidence, so it draws nothing."""
+        del rng
+        return cls(load_detector(path))
+
+    def candidates(self, env: Any, image: np.ndarray, target_id: str) -> CandidateSlots:
+        dets = self.detector.detect(image)
+        self.last_detections = dets
+        visible = [o for o in env.ground_truth() if o.get("bbox") is not None]
+        match = match_detections([d.bbox for d in dets], [o["bbox"] for o in visible])
+        ids = [
+            str(visible[m]["id"]) if m is not None else f"unmatched:{d.class_id}"
+            for d, m in zip(dets, match, strict=True)
+        ]
+        return candidate_slots(
+            ids, [d.class_index for d in dets], [list(d.bbox) for d in dets], target_id, None
+        )

@@ -1,0 +1,70 @@
+"""The detector's training loop: the loss falls, and a resumed run equals an uninterrupted one."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from langpolicy.errors import InvalidInputError
+from langpolicy.perception.train import DetectorTrainConfig, DetectorTrainer, augment
+from perception.conftest import TINY_NETWORK, synthetic_image_set
+
+
+def _cfg(**kw: object) -> DetectorTrainConfig:
+    base: dict[str, object] = dict(
+        steps=40,
+        batch_size=8,
+        lr=3e-3,
+        warmup=5,
+        eval_every=20,
+        checkpoint_every=10,
+        log_every=10,
+        threads=1,
+        network=TINY_NETWORK,
+    )
+    base.update(kw)
+    return DetectorTrainConfig(**base)  # type: ignore[arg-type]
+
+
+def test_a_small_training_run_lowers_the_loss(tmp_path: Path) -> None:
+    images = synthetic_image_set(24)
+    trainer = DetectorTrainer(
+        _cfg(augment=False, eval_every=5), images, images, tmp_path, log=lambda _: None
+    )
+    trainer.run()
+    first, last = trainer.history[0]["train_loss"], trainer.history[-1]["train_loss"]
+    assert last < 0.6 * first
+    assert (tmp_path / "best.safetensors").is_file() and (tmp_path / "history.json").is_file()
+    assert "val_detection_rate" in trainer.history[-1]
+
+
+def test_resume_gives_the_same_weights_as_an_uninterrupted_run(tmp_path: Path) -> None:
+    images = synthetic_image_set(16)
+    full = DetectorTrainer(_cfg(steps=20), images, None, tmp_path / "full", log=lambda _: None)
+    full.run()
+    part = DetectorTrainer(_cfg(steps=20), images, None, tmp_path / "part", log=lambda _: None)
+    part.run(until=10)
+    resumed = DetectorTrainer(_cfg(steps=20), images, None, tmp_path / "part", log=lambda _: None)
+    resumed.resume()
+    assert resumed.step == 10
+    resumed.run()
+    got = resumed.net.state_dict()
+    for name, a in full.net.state_dict().items():
+        assert torch.equal(a, got[name]), name
+
+
+def test_augmentation_is_seeded_and_keeps_images_in_range() -> None:
+    x = torch.rand(4, 3, 8, 8)
+    a = augment(x, torch.Generator().manual_seed(1))
+    b = augment(x, torch.Generator().manual_seed(1))
+    assert torch.equal(a, b) and a.min() >= 0 and a.max() <= 1 and not torch.equal(a, x)
+
+
+def test_overrides_name_the_unknown_setting() -> None:
+    assert DetectorTrainConfig().with_overrides(["steps=7", "lr=0.01"]).steps == 7
+    with pytest.raises(InvalidInputError, match="unknown setting 'step'"):
+        DetectorTrainConfig().with_overrides(["step=7"])
+    with pytest.raises(InvalidInputError, match="key=value"):
+        DetectorTrainConfig().with_overrides(["steps"])
