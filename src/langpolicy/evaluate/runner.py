@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any, Final, Protocol
 
 import numpy as np
 
+from langpolicy.constants import N_DOF
 from langpolicy.data.candidates import CandidateSlots
 from langpolicy.data.record import STREAM_LANGUAGE
 from langpolicy.errors import InvalidInputError
-from langpolicy.lang.describe import describe_pick, describe_pour
+from langpolicy.evaluate.events import EpisodeProbe
+from langpolicy.lang.describe import Description, describe_pick, describe_pour
 from langpolicy.policy.model import ActOutput, LanguagePolicy
 from langpolicy.sim.env import ACTION_HIGH, ACTION_LOW, EnvConfig, TabletopEnv
 from langpolicy.sim.scene import Scene
 from langpolicy.sim.seeds import stream
+from langpolicy.sim.variation import Push
 
 PHI_DONE: Final[float] = 0.95
 """A sub-task ends when the policy's phase reaches this (or at the step limit)."""
@@ -39,11 +42,16 @@ class Perception(Protocol):
 
 @dataclass(frozen=True)
 class RunnerConfig:
-    """Step limits come from the policy's training data (1.5x its longest demonstration)."""
+    """Step limits come from the policy's training data (1.5x its longest demonstration);
+    `lighting` and `push` are the generalization tests' variations."""
 
     max_pick_steps: int = 250
     max_pour_steps: int = 320
     phi_done: float = PHI_DONE
+    lighting: str | None = None
+    """EnvConfig.lighting: None (the training lights) or "heldout" (the illumination test)."""
+    push: Push | None = None
+    """Push the arm once during the pick, at 30% of the tool's way to the cup (Fig. 4)."""
 
     def __post_init__(self) -> None:
         if self.max_pick_steps < 1 or self.max_pour_steps < 1:
@@ -61,6 +69,9 @@ class SubtaskOutcome:
     steps: int
     timed_out: bool
     states: list[list[float]] = field(default_factory=list)
+    """The simulated states, from the sub-task's start: (steps + 1, 7)."""
+    tools: list[list[float]] = field(default_factory=list)
+    """The tool point after each step: (steps, 3)."""
 
 
 @dataclass
@@ -77,26 +88,60 @@ class EpisodeOutcome:
     pour_success: bool
     particles: dict[str, Any]
     status: str
+    mode: str = "cl"
+    events: dict[str, Any] = field(default_factory=dict)
+    """grasp, pour_event (Event.to_json or None) and push (None or its step and wrench)."""
 
     @property
     def seq_success(self) -> bool:
         return self.pick_success and self.pour_success
 
     def to_json(self, with_states: bool = False) -> dict[str, Any]:
+        """The nested record plus the flat keys of episodes.jsonl."""
         d = asdict(self)
         for key in ("pick", "pour"):
             if d[key] is not None and not with_states:
                 d[key].pop("states")
-        return d
+                d[key].pop("tools")
+        events = d.pop("events")
+        p = self.particles
+        total = int(p.get("total", 0))
+        in_bowls = sum(p.get("in_bowl", {}).values())
+        in_target = p.get("in_target")
+        flat = {
+            "pick_text": self.pick.text,
+            "pour_text": self.pour.text if self.pour else None,
+            "pick_attended": self.pick.attended,
+            "pour_attended": self.pour.attended if self.pour else None,
+            "pick_attention": dict(self.pick.attention),
+            "pour_attention": dict(self.pour.attention) if self.pour else {},
+            # the dataset's particle columns; None where the physics blew up
+            "particles_total": total if p else None,
+            "particles_in_cup": p.get("in_cup"),
+            "particles_in_target": in_target,
+            "particles_in_other_bowls": in_bowls - in_target if in_target is not None else None,
+            "particles_elsewhere": p.get("elsewhere"),
+            "poured_fraction": float(p.get("left_cup", 0)) / total if total else None,
+            "grasp": events.get("grasp"),
+            "pour_event": events.get("pour_event"),
+            "push": events.get("push"),
+        }
+        return {**d, **flat}
+
+
+def generated_descriptions(scene: Scene, heldout: bool = False) -> tuple[Description, Description]:
+    """The pick and pour descriptions the generator gives this scene (the data's stream)."""
+    classes = [o.cls for o in scene.objects]
+    rng = stream(scene.seed, STREAM_LANGUAGE)
+    pick = describe_pick(classes, scene.task.cup, rng, heldout)
+    pour = describe_pour(classes, scene.task.bowl, scene.task.quantity, rng, heldout)
+    return pick, pour
 
 
 def generated_texts(scene: Scene, heldout: bool = False) -> tuple[str, str]:
     """The pick and pour sentences the generator gives this scene (the data's stream)."""
-    classes = [o.cls for o in scene.objects]
-    rng = stream(scene.seed, STREAM_LANGUAGE)
-    pick = describe_pick(classes, scene.task.cup, rng, heldout).text
-    pour = describe_pour(classes, scene.task.bowl, scene.task.quantity, rng, heldout).text
-    return pick, pour
+    pick, pour = generated_descriptions(scene, heldout)
+    return pick.text, pour.text
 
 
 def _subtask(
@@ -104,48 +149,67 @@ def _subtask(
     policy: LanguagePolicy,
     perception: Perception,
     state: np.ndarray,
+    info: dict[str, Any],
     text: str,
     target: str,
     limit: int,
     cfg: RunnerConfig,
     name: str,
     observer: Observer | None,
-) -> tuple[np.ndarray, SubtaskOutcome, bool]:
+    probe: EpisodeProbe,
+    feed: np.ndarray | None,
+) -> tuple[np.ndarray, SubtaskOutcome, bool, dict[str, Any]]:
+    """One sub-task until phi >= phi_done or the step limit; returns (state, outcome,
+    blown up, info). `feed` (T, 7): the states the policy is given instead of the simulated
+    ones (GT mode), the last one after T steps."""
     image = env.render()
     slots = perception.candidates(env, image, target)
-    attn = policy.reset(slots.features, slots.mask, text, state)
+    given = state if feed is None else feed[0]
+    attn = policy.reset(slots.features, slots.mask, text, given)
     ids = tuple(i for i, m in zip(slots.ids, slots.mask, strict=True) if m)
     attention = {i: float(a) for i, a, m in zip(slots.ids, attn, slots.mask, strict=True) if m}
     attended = max(attention, key=lambda k: attention[k]) if attention else ""
     states = [state.tolist()]
-    steps, done = 0, False
+    probe.start(name, env, info)
+    steps, done, blown = 0, False, False
     while steps < limit:
-        out = policy.act(state)
+        out = policy.act(given)
         action = np.clip(out.target, ACTION_LOW, ACTION_HIGH)
-        state, _, terminated, _, _ = env.step(action)
+        state, _, blown, _, info = env.step(action)
         steps += 1
         states.append(state.tolist())
+        if blown:
+            break
+        probe.step(name, env, action, info, steps)
         if observer is not None:
             observer(name, env, out, slots)
-        if terminated:
-            return state, SubtaskOutcome(text, ids, attention, attended, steps, False, states), True
+        given = state if feed is None else feed[min(steps, len(feed) - 1)]
         if out.phi >= cfg.phi_done:
             done = True
             break
-    outcome = SubtaskOutcome(text, ids, attention, attended, steps, not done, states)
-    return state, outcome, False
+    timed_out = not done and not blown
+    outcome = SubtaskOutcome(
+        text, ids, attention, attended, steps, timed_out, states, probe.tools[name]
+    )
+    return state, outcome, blown, info
 
 
 def _hold(
-    env: TabletopEnv, state: np.ndarray, steps: int
+    env: TabletopEnv,
+    state: np.ndarray,
+    steps: int,
+    probe: EpisodeProbe | None = None,
+    name: str = "",
 ) -> tuple[np.ndarray, dict[str, Any], bool]:
     """Hold the current state as the target for `steps`; returns (state, info, blown up)."""
     target = np.clip(state, ACTION_LOW, ACTION_HIGH)
     info: dict[str, Any] = {}
-    for _ in range(steps):
+    for k in range(steps):
         state, _, terminated, _, info = env.step(target)
         if terminated:
             return state, info, True
+        if probe is not None:
+            probe.step(name, env, target, info, k + 1, settling=True)
     return state, info, False
 
 
@@ -160,66 +224,108 @@ def run_episode(
     env: TabletopEnv | None = None,
     heldout_words: bool = False,
     observer: Observer | None = None,
+    gt_states: Mapping[str, np.ndarray] | None = None,
 ) -> EpisodeOutcome:
     """The sequential task: pick sentence, then pour sentence from wherever the pick left
-    the robot and the cup. Never ends on a simulator success signal."""
+    the robot and the cup. Never ends on a simulator success signal.
+
+    `gt_states` ({"pick": (T, 7), "pour": (T', 7)}, a demonstration's recorded states) runs
+    GT mode: the policy is given those states instead of the simulated ones, and its
+    targets are still executed in the simulator.
+    """
     cfg = cfg or RunnerConfig()
     env = env or TabletopEnv(
-        EnvConfig(max_steps=cfg.max_pick_steps + cfg.max_pour_steps + 100), render_mode=None
+        EnvConfig(max_steps=cfg.max_pick_steps + cfg.max_pour_steps + 100, lighting=cfg.lighting),
+        render_mode=None,
     )
-    gen_pick, gen_pour = generated_texts(scene, heldout_words)
-    pick_text = pick_text or gen_pick
-    pour_text = pour_text or gen_pour
+    feeds = _feeds(gt_states)
+    if not pick_text or not pour_text:
+        gen_pick, gen_pour = generated_texts(scene, heldout_words)
+        pick_text = pick_text or gen_pick
+        pour_text = pour_text or gen_pour
     task = scene.task
+    mode = "cl" if feeds is None else "gt"
+    probe = EpisodeProbe(task.cup, task.bowl, cfg.push)
+
+    def ended(
+        pick: SubtaskOutcome,
+        pour: SubtaskOutcome | None,
+        pick_ok: bool,
+        pour_ok: bool,
+        particles: dict[str, Any],
+        status: str,
+    ) -> EpisodeOutcome:
+        return EpisodeOutcome(
+            scene.seed,
+            task.cup,
+            task.bowl,
+            task.quantity,
+            pick,
+            pour,
+            pick_ok,
+            pour_ok,
+            particles,
+            status,
+            mode,
+            probe.to_json(),
+        )
+
     state, info = env.reset(options={"scene": scene})
-    state, pick, blown = _subtask(
+    state, pick, blown, info = _subtask(
         env,
         policy,
         perception,
         state,
+        info,
         pick_text,
         task.cup,
         cfg.max_pick_steps,
         cfg,
         "pick",
         observer,
+        probe,
+        None if feeds is None else feeds["pick"],
     )
     if blown:
-        return EpisodeOutcome(
-            scene.seed, task.cup, task.bowl, task.quantity, pick, None, False, False, {}, "blowup"
-        )
+        return ended(pick, None, False, False, {}, "blowup")
     state, info, blown = _hold(env, state, PICK_JUDGE_STEPS)  # judged over the next second
     if blown:
-        return EpisodeOutcome(
-            scene.seed, task.cup, task.bowl, task.quantity, pick, None, False, False, {}, "blowup"
-        )
+        return ended(pick, None, False, False, {}, "blowup")
     pick_success = bool(info["pick_success"])
-    state, pour, blown = _subtask(
+    state, pour, blown, info = _subtask(
         env,
         policy,
         perception,
         state,
+        info,
         pour_text,
         task.bowl,
         cfg.max_pour_steps,
         cfg,
         "pour",
         observer,
+        probe,
+        None if feeds is None else feeds["pour"],
     )
     if not blown:
-        state, info, blown = _hold(env, state, POUR_SETTLE_STEPS)
+        state, info, blown = _hold(env, state, POUR_SETTLE_STEPS, probe, "pour")
     status = "blowup" if blown else ("timeout" if pick.timed_out or pour.timed_out else "ok")
     particles = info.get("particles", {}) if not blown else {}
     pour_success = bool(info.get("pour_success", False)) and not blown
-    return EpisodeOutcome(
-        scene.seed,
-        task.cup,
-        task.bowl,
-        task.quantity,
-        pick,
-        pour,
-        pick_success,
-        pour_success,
-        particles,
-        status,
-    )
+    return ended(pick, pour, pick_success, pour_success, particles, status)
+
+
+def _feeds(gt_states: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray] | None:
+    if gt_states is None:
+        return None
+    feeds = {}
+    for name in ("pick", "pour"):
+        if name not in gt_states:
+            raise InvalidInputError(f"gt_states needs a {name!r} entry, got {sorted(gt_states)}")
+        a = np.asarray(gt_states[name], dtype=np.float64)
+        if a.ndim != 2 or a.shape[0] < 1 or a.shape[1] != N_DOF:
+            raise InvalidInputError(
+                f"gt_states[{name!r}] must have shape (T >= 1, {N_DOF}), got {a.shape}"
+            )
+        feeds[name] = a
+    return feeds
