@@ -4,23 +4,70 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import pytest
 
-from langpolicy.evaluate.evaluate import summarize
-from langpolicy.evaluate.metrics import rate, wilson
+from langpolicy.evaluate.metrics import (
+    QDIF_THRESHOLDS,
+    joint_mae,
+    quantity_matches,
+    rate,
+    resample,
+    summarize,
+    wilson,
+)
+
+CUP, BOWL = "cup-red", "bowl-large-round-blue"
 
 
-def episode(pick: bool, pour: bool, grasped: bool = True, status: str = "ok") -> dict[str, Any]:
+def event(nearest: str, target: str, dst_cm: float) -> dict[str, Any]:
+    return {"step": 10, "tool": [0.6, 0.0, 0.1], "nearest": nearest, "target": target,
+            "dst_cm": dst_cm, "correct": nearest == target}  # fmt: skip
+
+
+def episode(
+    pick: bool,
+    pour: bool,
+    *,
+    grasp: str | None = CUP,
+    poured_into: str | None = BOWL,
+    in_target: int = 20,
+    in_cup: int = 0,
+    quantity: str = "all",
+    attended: tuple[str, str] = (CUP, BOWL),
+    features: str = "C",
+    status: str = "ok",
+    mae: tuple[float | None, float | None] = (0.1, 0.2),
+) -> dict[str, Any]:
+    """A record as episodes.jsonl holds it (the keys summarize reads)."""
+    total = 24
     return {
         "seed": 1_000_000,
-        "cup": "cup-red",
-        "bowl": "bowl-large-round-blue",
+        "cup": CUP,
+        "bowl": BOWL,
+        "quantity": quantity,
         "pick_success": pick,
         "pour_success": pour,
-        "pick": {"attended": "cup-red" if grasped else "cup-blue"},
-        "pour": {"attended": "bowl-large-round-blue"} if grasped else None,
+        "pick_attended": attended[0],
+        "pour_attended": attended[1],
+        "grasp": None if grasp is None else event(grasp, CUP, 1.0),
+        "pour_event": None if poured_into is None else event(poured_into, BOWL, 3.0),
+        "particles_total": total,
+        "particles_in_cup": in_cup,
+        "particles_in_target": in_target,
+        "poured_fraction": (total - in_cup) / total,
+        "pour_features": features,
+        "mae": {"pick": mae[0], "pour": mae[1]},
         "status": status,
     }
+
+
+def never_grasp() -> dict[str, Any]:
+    """Never closed the gripper, so never poured either."""
+    return episode(
+        False, False, grasp=None, poured_into=None, in_target=0, in_cup=24,
+        attended=("cup-blue", BOWL), features="S", mae=(0.5, None),
+    )  # fmt: skip
 
 
 def test_wilson_interval_matches_known_values() -> None:
@@ -30,22 +77,77 @@ def test_wilson_interval_matches_known_values() -> None:
 
 
 def test_a_never_grasp_episode_is_a_failure_not_dropped() -> None:
-    eps = [episode(True, True), episode(True, False), episode(False, False, grasped=False)]
+    eps = [episode(True, True), episode(True, False, in_target=4), never_grasp()]
     m = summarize(eps)
     assert m["n"] == 3
     assert m["pick"]["rate"] == pytest.approx(2 / 3) and m["pick"]["n"] == 3
     assert m["seq"]["rate"] == pytest.approx(1 / 3) and m["seq"]["n"] == 3
     assert m["pour_given_pick"]["rate"] == pytest.approx(1 / 2) and m["pour_given_pick"]["n"] == 2
-    # 6 sub-tasks: the never-grasp episode attended the wrong cup and had no pour
-    assert m["attention_accuracy"] == pytest.approx(4 / 6)
+    # no grasp and no pour count as wrong in dtc; the wrong cup was attended
+    assert m["dtc"] == {"pick": pytest.approx(2 / 3), "pour": pytest.approx(2 / 3)}
+    assert m["attention_accuracy"] == {"pick": pytest.approx(2 / 3), "pour": 1.0}
+    # dst and pin only where there was a grasp / a pour, with that n
+    assert m["dst"]["pick"] == pytest.approx(1.0) and m["dst"]["n"] == {"pick": 2, "pour": 2}
+    assert m["pin"]["n"] == 2 and m["pin"]["mean"] == pytest.approx((20 / 24 + 4 / 24) / 2)
+    assert m["mae"]["pick"] == pytest.approx((0.1 + 0.1 + 0.5) / 3)
+    assert m["mae"]["pour"] == pytest.approx(0.2) and m["mae"]["n"] == {"pick": 3, "pour": 2}
+    # two pours of everything ("all"), one of nothing
+    assert m["qdif"]["rate"] == pytest.approx(2 / 3) and m["qdif"]["n"] == 3
+
+
+def test_a_grasp_or_pour_over_the_wrong_object_is_not_detected() -> None:
+    m = summarize(
+        [episode(False, False, grasp="cup-blue", poured_into="bowl-small-round-red"),
+         episode(True, True)]
+    )  # fmt: skip
+    assert m["dtc"] == {"pick": 0.5, "pour": 0.5}
+
+
+def test_no_pour_episode_is_wrong_in_qdif_and_absent_from_pin() -> None:
+    dry = episode(True, False, poured_into=None, in_target=0, in_cup=24, quantity="some")
+    m = summarize([dry])
+    assert m["pin"] == {"mean": None, "n": 0}
+    assert m["qdif"]["rate"] == 0.0 and m["qdif"]["n"] == 1
+    assert m["dtc"]["pour"] == 0.0 and m["dst"]["pour"] is None
+
+
+def test_qdif_uses_the_expert_thresholds_and_writes_them() -> None:
+    assert quantity_matches("some", 0.375) and not quantity_matches("some", 1.0)
+    assert quantity_matches("all", 1.0) and not quantity_matches("all", 0.5)
+    assert not quantity_matches("some", None)
+    some = episode(True, True, in_cup=15, in_target=9, quantity="some")  # 9/24 poured
+    m = summarize([some])
+    assert m["qdif"]["rate"] == 1.0
+    assert m["qdif"]["thresholds"] == {k: list(v) for k, v in QDIF_THRESHOLDS.items()}
+
+
+def test_pour_success_by_feature_set() -> None:
+    m = summarize([episode(True, True, features="C+S"), episode(True, False, features="C+S")])
+    assert m["by_features"]["C+S"] == {"rate": 0.5, "n": 2}
+    assert m["by_features"]["none"] == {"rate": None, "n": 0}
+    assert list(m["by_features"]) == ["none", "C", "S", "F", "C+S", "C+F", "S+F", "C+S+F"]
 
 
 def test_blowups_and_timeouts_are_counted() -> None:
-    m = summarize([episode(False, False, status="blowup"), episode(False, False, status="timeout")])
+    blown = episode(False, False, status="blowup", grasp=None, poured_into=None)
+    blown.update(particles_total=None, particles_in_cup=None, particles_in_target=None)
+    blown["poured_fraction"] = None
+    m = summarize([blown, episode(False, False, status="timeout")])
     assert (m["n_blowup"], m["n_timeout"]) == (1, 1)
     assert m["success_constants"]["pour_min_left_fraction"] == 0.1
+    assert m["pin"]["n"] == 1 and m["qdif"]["n"] == 2
 
 
 def test_rate_reports_rate_ci_and_n() -> None:
     r = rate([True, False, True, True])
     assert r["rate"] == 0.75 and r["n"] == 4 and r["ci95"][0] < 0.75 < r["ci95"][1]
+
+
+def test_mae_resamples_both_trajectories_to_normalized_time() -> None:
+    slow = np.linspace(0, 1, 201)[:, None] * np.ones((1, 7))
+    fast = np.linspace(0, 1, 11)[:, None] * np.ones((1, 7))
+    assert resample(slow).shape == (100, 7)
+    assert joint_mae(slow, fast) == pytest.approx(0.0, abs=1e-12)  # same path, other speed
+    shifted = fast + np.array([0.1] * 6 + [5.0])  # the gripper channel is not a joint
+    assert joint_mae(slow, shifted) == pytest.approx(0.1)
+    assert joint_mae(slow, np.zeros((0, 7))) is None
