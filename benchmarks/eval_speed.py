@@ -1,7 +1,8 @@
 """Closed-loop evaluation speed: 100 episodes of the shipped policy on 2 workers.
 
 Prints a small table, writes benchmarks/results/eval_speed.json and ends with
-`eval_100_episodes_s: X`. The expert seed filter is off here (it is timed separately).
+`eval_100_episodes_s: X`. The expert seed filter and the expert's reference demonstrations
+(MAE, GT mode) are off here: the expert is timed separately (benchmarks/expert_eval.py).
 """
 
 from __future__ import annotations
@@ -23,11 +24,18 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--model", default=str(SHIPPED_POLICY))
+    parser.add_argument("--perception", default="oracle", choices=("oracle", "detector"))
     parser.add_argument("--out", default="benchmarks/results/eval_speed.json")
     args = parser.parse_args()
     t0 = time.perf_counter()
     result = evaluate_seeds(
-        args.model, 1_000_000, args.episodes, workers=args.workers, expert_filter=False
+        args.model,
+        1_000_000,
+        args.episodes,
+        workers=args.workers,
+        perception=args.perception,
+        expert_filter=False,
+        expert=False,
     )
     wall = time.perf_counter() - t0
     m = result["metrics"]
@@ -35,6 +43,7 @@ def main() -> None:
     rows = {
         "episodes": m["n"],
         "workers": args.workers,
+        "perception": args.perception,
         "wall_s": wall,
         "control_steps": steps,
         "steps_per_s": steps / wall,

@@ -59,6 +59,8 @@ def test_evaluate_writes_metrics_and_one_line_per_episode(tiny_model: Path, tmp_
             "--workers",
             "1",
             "--no-expert-filter",
+            "--perception",
+            "oracle",
             "--out",
             str(tmp_path),
         ]

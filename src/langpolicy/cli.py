@@ -107,15 +107,24 @@ def cmd_policy_train(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from langpolicy.evaluate.evaluate import evaluate_seeds, print_table, write_results
+    from langpolicy.evaluate.tasks import read_tasks
 
+    tasks = read_tasks(args.tasks, args.heldout_words) if args.tasks else None
     result = evaluate_seeds(
         _model(args.model),
         args.seed,
         args.episodes,
         workers=args.workers,
+        perception=args.perception,
+        detector=args.detector,
+        mode=args.mode,
         heldout_words=args.heldout_words,
+        illumination=args.illumination,
+        push=args.push,
         allow_validation=args.validation,
         expert_filter=not args.no_expert_filter,
+        tasks=tasks,
+        video_dir=Path(args.out) / "videos" if args.video else None,
     )
     write_results(result, args.out)
     print_table(result["metrics"])
@@ -253,7 +262,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, default=1_000_000, metavar="S")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--workers", type=_positive_int, default=2, metavar="K")
-    p.add_argument("--heldout-words", action="store_true")
+    p.add_argument(
+        "--mode",
+        choices=("cl", "gt"),
+        default="cl",
+        help="cl: the policy gets the simulated state; gt: the demonstration's states",
+    )
+    p.add_argument(
+        "--perception",
+        choices=("detector", "oracle"),
+        default="detector",
+        help="candidates from the detector (default) or the simulator's ground truth",
+    )
+    p.add_argument("--detector", default=None, metavar="PATH", help="default: the shipped one")
+    p.add_argument(
+        "--illumination", action="store_true", help="scenes under the held-out lighting range"
+    )
+    p.add_argument("--push", action="store_true", help="push the arm at 30%% of its way to the cup")
+    p.add_argument(
+        "--heldout-words", action="store_true", help="sentences use the held-out synonyms"
+    )
+    p.add_argument(
+        "--tasks",
+        default=None,
+        metavar="FILE.jsonl",
+        help="episodes one per line: seed, optional cup, bowl, quantity, pick_text, pour_text "
+        "(replaces --seed and --episodes)",
+    )
+    p.add_argument("--video", action="store_true", help="write DIR/videos/<episode>.mp4")
     p.add_argument(
         "--validation",
         action="store_true",

@@ -1,0 +1,123 @@
+"""Smoke runs of `langpolicy evaluate` with a tiny policy: every metric and record key."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from langpolicy.cli import main
+from langpolicy.errors import InvalidInputError
+from langpolicy.evaluate.perception import make_perception
+from langpolicy.policy.checkpoint import save_policy
+from policy.conftest import make_policy
+
+METRIC_KEYS = (
+    "n", "pick", "pour", "seq", "pour_given_pick", "dtc", "attention_accuracy", "mae", "dst",
+    "pin", "qdif", "by_features", "n_skipped", "n_blowup", "n_timeout", "success_constants",
+)  # fmt: skip
+EPISODE_KEYS = (
+    "seed", "pick_text", "pour_text", "cup", "bowl", "quantity", "pick_success",
+    "pour_success", "pick_attended", "pour_attended", "pick_attention", "pour_attention",
+    "particles_in_target", "particles_elsewhere", "particles_in_cup", "grasp", "pour_event",
+    "mae", "pour_features", "status",
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("model") / "tiny.safetensors"
+    save_policy(make_policy(), path, {"max_pick_steps": 6, "max_pour_steps": 6})
+    return path
+
+
+def evaluate(model: Path, out: Path, *extra: str) -> int:
+    args = ["evaluate", "--model", str(model), "--workers", "1", "--out", str(out)]
+    return main([*args, "--perception", "oracle", *extra])
+
+
+def test_evaluate_writes_every_metric_and_every_episode_key(
+    tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert evaluate(tiny_model, tmp_path, "--episodes", "2", "--seed", "1000000") == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    for key in METRIC_KEYS:
+        assert key in metrics, key
+    assert metrics["n"] == 2
+    for key in ("pick", "pour", "seq", "pour_given_pick"):
+        assert set(metrics[key]) == {"rate", "ci95", "n"}, key
+    for key in ("dtc", "attention_accuracy", "mae", "dst"):
+        assert {"pick", "pour"} <= set(metrics[key]), key
+    assert metrics["mae"]["n"]["pick"] == 2 and metrics["mae"]["pick"] > 0  # vs the expert
+    assert set(metrics["by_features"]) == {"none", "C", "S", "F", "C+S", "C+F", "S+F", "C+S+F"}
+    assert sum(v["n"] for v in metrics["by_features"].values()) == 2
+    assert set(metrics["qdif"]["thresholds"]) == {"some", "all"}
+    lines = [json.loads(x) for x in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert len(lines) == 2 and lines[0]["seed"] == 1_000_000
+    for key in EPISODE_KEYS:
+        assert key in lines[0], key
+    assert set(lines[0]["pick_attention"]) == set(lines[0]["pick"]["candidate_ids"])
+    out = capsys.readouterr().out
+    assert "Dtc" in out and "QDif" in out and "pour_given_pick" in out
+
+
+def test_tasks_in_gt_mode_with_every_variation_and_videos(tiny_model: Path, tmp_path: Path) -> None:
+    tasks = tmp_path / "tasks.jsonl"
+    rows = [
+        {"seed": 1_000_000, "cup": "cup-green", "bowl": "bowl-small-round-red",
+         "quantity": "all", "pick_text": "lift the green mug"},
+        {"seed": 1_000_000, "pour_text": "empty it into the blue one"},
+    ]  # fmt: skip
+    tasks.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    out = tmp_path / "eval"
+    code = evaluate(
+        tiny_model, out, "--tasks", str(tasks), "--mode", "gt", "--push", "--illumination",
+        "--heldout-words", "--video",
+    )  # fmt: skip
+    assert code == 0
+    lines = [json.loads(x) for x in (out / "episodes.jsonl").read_text().splitlines()]
+    first, second = lines
+    assert (first["cup"], first["bowl"], first["quantity"]) == (
+        "cup-green",
+        "bowl-small-round-red",
+        "all",
+    )
+    assert first["pick_text"] == "lift the green mug" and first["pour_text"]
+    assert second["cup"] == "cup-red" and second["pour_text"] == "empty it into the blue one"
+    assert first["mode"] == "gt" and first["mae"]["pick"] is not None
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["config"]["mode"] == "gt" and metrics["config"]["push"]
+    assert metrics["config"]["illumination"] and metrics["config"]["tasks"]
+    videos = sorted(p.name for p in (out / "videos").iterdir())
+    assert videos == ["1000000-line1.mp4", "1000000-line2.mp4"]
+    assert all((out / "videos" / v).stat().st_size > 0 for v in videos)
+
+
+def test_a_task_whose_target_is_not_in_the_scene_is_refused(
+    tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    tasks = tmp_path / "tasks.jsonl"
+    tasks.write_text(json.dumps({"seed": 1_000_000, "bowl": "bowl-large-round-pink"}) + "\n")
+    assert evaluate(tiny_model, tmp_path / "eval", "--tasks", str(tasks)) == 2
+    err = capsys.readouterr().err
+    assert "'bowl-large-round-pink' is not in the scene of seed 1000000" in err
+    assert "cup-red, cup-green, bowl-small-round-red, bowl-large-square-blue" in err
+
+
+def test_gt_mode_needs_the_expert_filter(
+    tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert evaluate(tiny_model, tmp_path, "--mode", "gt", "--no-expert-filter") == 2
+    assert "drop --no-expert-filter" in capsys.readouterr().err
+
+
+def test_a_missing_detector_says_to_use_the_oracle(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "langpolicy.perception.detector", None)  # import fails
+    with pytest.raises(InvalidInputError, match="use --perception oracle"):
+        make_perception("detector", np.random.default_rng(0))
+    with pytest.raises(InvalidInputError, match="unknown perception 'camera'"):
+        make_perception("camera", np.random.default_rng(0))
+    assert make_perception("oracle", np.random.default_rng(0)).name == "oracle"
