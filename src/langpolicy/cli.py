@@ -201,6 +201,63 @@ def cmd_dataset_merge(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_detector_images(args: argparse.Namespace) -> int:
+    """Render (or resume) a detector image set."""
+    from langpolicy.perception.images import ImageSetConfig, render_image_set
+
+    cfg = ImageSetConfig(scenes=args.scenes, start=args.start)
+    n = render_image_set(args.out, cfg, args.workers)
+    print(f"image set {args.out}: {n} images from {cfg.scenes} scenes (seeds {cfg.start}..)")
+    return 0
+
+
+def cmd_detector_train(args: argparse.Namespace) -> int:
+    """Train the detector from scratch (rendering its images first when not given)."""
+    from langpolicy.perception.train import DetectorTrainConfig, train_detector
+
+    cfg = DetectorTrainConfig().with_overrides(args.set or [])
+    trainer = train_detector(
+        args.out,
+        cfg,
+        images=args.images,
+        val_images=args.val_images,
+        resume=args.resume,
+        workers=args.workers,
+    )
+    print(
+        f"detector {args.out}: step {trainer.step}, {trainer.train_seconds / 60:.1f} min of "
+        f"training, best validation detection rate {trainer.best:.3f} -> "
+        f"{Path(args.out) / 'best.safetensors'}"
+    )
+    return 0
+
+
+def cmd_detect(args: argparse.Namespace) -> int:
+    """Detect the objects in an image; print them as JSON, best first."""
+    import numpy as np
+    from PIL import Image, UnidentifiedImageError
+
+    from langpolicy.errors import InvalidInputError
+    from langpolicy.perception.detector import load_detector
+
+    path = Path(args.image)
+    if not path.is_file():
+        raise InvalidInputError(f"image not found: {path}")
+    try:
+        image = np.asarray(Image.open(path).convert("RGB"))
+    except (UnidentifiedImageError, OSError) as err:
+        raise InvalidInputError(f"{path} is not a readable image ({err})") from err
+    detections = load_detector(args.model).detect(image)
+    print(json.dumps([d.to_json() for d in detections], indent=2))
+    if args.annotated:
+        from langpolicy.viz.detections import draw_detections
+
+        out = Path(args.annotated)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        draw_detections(image, detections).save(out)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="langpolicy",
@@ -318,6 +375,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--heldout-words", action="store_true", help="sentences use held-out words")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("detector", help="render images for and train the object detector")
+    dsub = p.add_subparsers(dest="detector_command", required=True)
+    q = dsub.add_parser("images", help="render (or resume) a detector image set")
+    q.add_argument("--out", required=True, metavar="DIR")
+    q.add_argument("--scenes", type=_positive_int, default=6000, metavar="N")
+    q.add_argument("--start", type=_seed, default=300_000, metavar="S", help="first scene seed")
+    q.add_argument("--workers", type=_positive_int, default=2, metavar="K")
+    q.set_defaults(func=cmd_detector_images)
+    q = dsub.add_parser("train", help="train the detector from scratch (resumable)")
+    q.add_argument("--out", required=True, metavar="RUN")
+    q.add_argument("--images", default=None, metavar="DIR", help="default: render RUN/images")
+    q.add_argument(
+        "--val-images", default=None, metavar="DIR", help="default: render RUN/val-images"
+    )
+    q.add_argument("--workers", type=_positive_int, default=2, metavar="K", help="for rendering")
+    q.add_argument(
+        "--set", nargs="*", metavar="KEY=VALUE", help="config overrides, e.g. steps=2000 lr=1e-3"
+    )
+    q.add_argument("--resume", action="store_true", help="continue RUN/last exactly")
+    q.set_defaults(func=cmd_detector_train)
+
+    p = sub.add_parser("detect", help="detect the objects in an image (JSON, best first)")
+    p.add_argument("image", metavar="IMAGE.png", help="a 569x320 camera image")
+    p.add_argument("--model", default=None, metavar="PATH", help="default: the shipped detector")
+    p.add_argument("--annotated", default=None, metavar="OUT.png", help="write the boxes drawn")
+    p.set_defaults(func=cmd_detect)
 
     p = sub.add_parser("dataset", help="inspect or merge datasets")
     dsub = p.add_subparsers(dest="dataset_command", required=True)

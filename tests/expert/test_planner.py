@@ -57,3 +57,17 @@ def test_ik_reaches_a_side_grasp_pose_exactly() -> None:
 def test_expert_config_rejects_some_tilt_above_all_tilt() -> None:
     with pytest.raises(ValueError, match="tilt_some_deg"):
         ExpertConfig(tilt_some_deg=190, tilt_all_deg=170)
+
+
+def test_the_expert_always_approaches_radially_so_the_grasp_depends_on_the_cup_alone() -> None:
+    from langpolicy.expert.planner import choose_approach
+    from langpolicy.sim.mjcf import PhysicsConfig
+    from langpolicy.sim.world import World
+
+    for seed in range(40):
+        scene = sample_scene(seed)
+        world = World(scene, PhysicsConfig())
+        world.reset(None)
+        u = choose_approach(scene, IKSolver(world.model), world.state[:6])
+        cup = np.asarray(scene.object(scene.task.cup).position[:2])
+        assert u == pytest.approx(cup / np.linalg.norm(cup), abs=1e-9), seed

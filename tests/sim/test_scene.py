@@ -15,6 +15,7 @@ from langpolicy.sim.objects import OBJECT_IDS, object_class
 from langpolicy.sim.robot import HOME_QPOS, JOINT_HIGH, JOINT_LOW
 from langpolicy.sim.scene import (
     CLEARANCE,
+    CORRIDOR_MARGIN,
     MAX_OBJECTS,
     R_MAX,
     R_MIN,
@@ -24,6 +25,7 @@ from langpolicy.sim.scene import (
     Scene,
     SceneConfig,
     Task,
+    corridor_clearance,
     sample_scene,
 )
 from langpolicy.sim.seeds import stream
@@ -303,3 +305,18 @@ def test_scene_equality_ignores_meta() -> None:
     assert s == t
     moved = PlacedObject(s.objects[0].cls, (0.6, 0.0, 0.0), s.objects[0].yaw)
     assert s != Scene(seed=s.seed, objects=(moved, *s.objects[1:]), task=s.task)
+
+
+def test_every_cups_radial_approach_corridor_is_free(first_scenes: list[Scene]) -> None:
+    for scene in first_scenes:
+        for cup in scene.cups:
+            radial = np.asarray(cup.position[:2]) / np.hypot(*cup.position[:2])
+            others = [(o.position, o.cls.radius) for o in scene.objects if o.id != cup.id]
+            assert corridor_clearance(cup.position, radial, others) >= CORRIDOR_MARGIN
+
+
+def test_corridor_clearance_sees_an_object_in_the_way() -> None:
+    radial = np.array([1.0, 0.0])
+    blocked = corridor_clearance((0.6, 0.0), radial, [((0.52, 0.01), 0.04)])
+    free = corridor_clearance((0.6, 0.0), radial, [((0.6, 0.25), 0.04)])
+    assert blocked < 0 < CORRIDOR_MARGIN < free

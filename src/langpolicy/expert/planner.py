@@ -8,7 +8,7 @@ import numpy as np
 
 from langpolicy.errors import InvalidInputError
 from langpolicy.expert.ik import IKSolver, side_grasp_rotation
-from langpolicy.sim.scene import Scene
+from langpolicy.sim.scene import Scene, corridor_clearance
 
 
 @dataclass(frozen=True)
@@ -114,30 +114,16 @@ class _Builder:
         return np.array(self.rows)  # (T, 7)
 
 
-GRIPPER_HALF_WIDTH = 0.065
-"""Half the width of the open gripper across its closing axis (m), with a margin."""
 APPROACH_OFFSETS_DEG = (0.0, -30.0, 30.0, -60.0, 60.0)
 """Approach directions tried, relative to radial; multiples of 30 degrees keep the
 fingers on the cup's flat facets (12 facets, turned to face the robot)."""
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    ab = b - a
-    t = float(np.clip(np.dot(p - a, ab) / np.dot(ab, ab), 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + t * ab)))
-
-
 def approach_clearance(scene: Scene, cup_id: str, direction: np.ndarray, back: float) -> float:
     """Free space (m) between the gripper's approach corridor and the nearest other object."""
-    cup = np.array(scene.object(cup_id).position[:2])
-    start = cup - (back + 0.04) * direction  # the palm trails the tool point
-    worst = np.inf
-    for obj in scene.objects:
-        if obj.id == cup_id:
-            continue
-        d = _segment_distance(np.array(obj.position[:2]), start, cup)
-        worst = min(worst, d - obj.cls.radius - GRIPPER_HALF_WIDTH)
-    return float(worst)
+    others = [(o.position, o.cls.radius) for o in scene.objects if o.id != cup_id]
+    # The palm trails the tool point by 4 cm.
+    return corridor_clearance(scene.object(cup_id).position, direction, others, back + 0.04)
 
 
 def choose_approach(

@@ -77,34 +77,45 @@ class Frame:
     kind: int
 
 
-def _frame(env: Any, seed: int, kind: int, size: tuple[int, int]) -> Frame:
-    from langpolicy.perception.preprocess import downsample
+@dataclass
+class View:
+    """A full-resolution camera image with the visible objects' ids and boxes."""
 
-    image = downsample(env.render(), size)
+    image: np.ndarray  # (320, 569, 3) uint8
+    ids: list[str]
+    boxes: np.ndarray  # (K, 4) float32 normalized
+    kind: int
+
+    @property
+    def classes(self) -> np.ndarray:
+        return np.array([object_class(i).index for i in self.ids], dtype=np.int16)
+
+
+def _view(env: Any, kind: int) -> View:
     visible = [o for o in env.ground_truth() if o["bbox"] is not None]
     boxes = np.array([o["bbox"] for o in visible], dtype=np.float32).reshape(-1, 4)
-    classes = np.array([object_class(o["id"]).index for o in visible], dtype=np.int16)
-    return Frame(image, boxes, classes, seed, kind)
+    return View(env.render(), [str(o["id"]) for o in visible], boxes, kind)
 
 
-def render_scene_frames(seed: int, cfg: ImageSetConfig, envs: dict[bool, Any]) -> list[Frame]:
-    """The frames of one scene (see FRAME_KINDS); `envs` maps train-lighting -> env."""
+def scene_views(
+    seed: int, env: Any, rng: np.random.Generator, expert_fraction: float
+) -> list[View]:
+    """The views of one scene (see FRAME_KINDS) in `env`: the start view, and with
+    probability `expert_fraction` a mid-pick and a pour-start (or perturbed) view."""
     from langpolicy.expert.ik import IKSolver
     from langpolicy.expert.planner import plan_pick
     from langpolicy.sim.scene import sample_scene
 
-    rng = stream(seed, STREAM_IMAGES)
-    env = envs[bool(rng.random() < cfg.train_lighting_fraction)]
     scene = sample_scene(seed)
     state, _ = env.reset(options={"scene": scene})
-    frames = [_frame(env, seed, 0, cfg.size)]
-    if rng.random() >= cfg.expert_fraction:
-        return frames
+    views = [_view(env, 0)]
+    if rng.random() >= expert_fraction:
+        return views
     perturbed = bool(rng.random() < 0.4)
     try:
         commands = plan_pick(scene, IKSolver(env.world.model), state[:6], rng)
     except LangPolicyError:
-        return frames
+        return views
     if perturbed:  # a constant joint offset: the grasp misses, bumps or tips the cup
         commands = commands.copy()
         commands[:, :6] += rng.normal(0.0, 0.06, 6)
@@ -112,13 +123,25 @@ def render_scene_frames(seed: int, cfg: ImageSetConfig, envs: dict[bool, Any]) -
     for k, command in enumerate(commands):
         _, _, terminated, truncated, info = env.step(command)
         if terminated or truncated:
-            return frames
+            return views
         if k == mid:
-            frames.append(_frame(env, seed, 1, cfg.size))
+            views.append(_view(env, 1))
         if info["pick_success"] and not perturbed:
             break
-    frames.append(_frame(env, seed, 3 if perturbed else 2, cfg.size))
-    return frames
+    views.append(_view(env, 3 if perturbed else 2))
+    return views
+
+
+def render_scene_frames(seed: int, cfg: ImageSetConfig, envs: dict[bool, Any]) -> list[Frame]:
+    """The stored frames of one scene; `envs` maps "under training-range lights" -> env."""
+    from langpolicy.perception.preprocess import downsample
+
+    rng = stream(seed, STREAM_IMAGES)
+    env = envs[bool(rng.random() < cfg.train_lighting_fraction)]
+    return [
+        Frame(downsample(v.image, cfg.size), v.boxes, v.classes, seed, v.kind)
+        for v in scene_views(seed, env, rng, cfg.expert_fraction)
+    ]
 
 
 def _write_chunk(path: Path, frames: list[Frame], cfg: ImageSetConfig) -> None:

@@ -26,6 +26,13 @@ R_MAX: Final[float] = 0.80
 THETA_MAX: Final[float] = np.deg2rad(55.0)
 CLEARANCE: Final[float] = 0.07
 """Free space kept between object footprints, so the gripper fits between them."""
+GRIPPER_HALF_WIDTH: Final[float] = 0.065
+"""Half the width of the open gripper across its closing axis (m), with a margin."""
+APPROACH_CORRIDOR: Final[float] = 0.13
+"""Length (m) of the straight radial approach kept free in front of every cup: the expert's
+pre-grasp distance (0.09) and the palm behind the tool point (0.04)."""
+CORRIDOR_MARGIN: Final[float] = 0.03
+"""Free space (m) between that corridor and any other object's footprint."""
 STREAM_LAYOUT: Final[int] = 0
 STREAM_TASK: Final[int] = 1
 MAX_OBJECTS: Final[int] = 6
@@ -111,6 +118,10 @@ class SceneConfig:
     max_bowls: int = 4
     ambiguity: float = 0.5
     """Probability that the bowls are drawn to share one feature (colour, size or shape)."""
+    radial_corridors: bool = True
+    """Keep every cup's straight approach from the base free, so the expert always grasps
+    radially: otherwise its approach depends on where obstacles stand, which the policy,
+    seeing only the attended object, cannot know (it then learns a blurred average)."""
 
     def __post_init__(self) -> None:
         if not 1 <= self.min_cups <= self.max_cups <= len(CUP_CLASSES):
@@ -141,6 +152,41 @@ def _choose_bowls(n: int, ambiguity: float, rng: np.random.Generator) -> list[Ob
         rest = [others[i] for i in rng.choice(len(others), size=n - k, replace=False)]
         return chosen + rest
     return [BOWL_CLASSES[i] for i in rng.choice(len(BOWL_CLASSES), size=n, replace=False)]
+
+
+def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance from point p to the segment a-b (2-d)."""
+    ab = b - a
+    t = float(np.clip(np.dot(p - a, ab) / np.dot(ab, ab), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def corridor_clearance(
+    xy: Sequence[float],
+    direction: np.ndarray,
+    others: Sequence[tuple[Sequence[float], float]],
+    length: float = APPROACH_CORRIDOR,
+) -> float:
+    """Free space (m) between the gripper's corridor reaching `xy` along the unit
+    `direction` over `length`, and the nearest of `others` (centre, footprint radius)."""
+    end = np.asarray(xy[:2], dtype=float)
+    start = end - length * direction
+    worst = np.inf
+    for centre, radius in others:
+        d = segment_distance(np.asarray(centre[:2], dtype=float), start, end)
+        worst = min(worst, d - radius - GRIPPER_HALF_WIDTH)
+    return float(worst)
+
+
+def _corridors_clear(classes: Sequence[ObjectClass], xys: Sequence[tuple[float, float]]) -> bool:
+    for i, cls in enumerate(classes):
+        if cls.kind != "cup":
+            continue
+        radial = np.asarray(xys[i]) / np.hypot(*xys[i])
+        others = [(xys[j], classes[j].radius) for j in range(len(classes)) if j != i]
+        if corridor_clearance(xys[i], radial, others) < CORRIDOR_MARGIN:
+            return False
+    return True
 
 
 def _place(
@@ -178,9 +224,10 @@ def sample_scene(seed: int, config: SceneConfig | None = None) -> Scene:
         classes = cups + _choose_bowls(n_bowls, cfg.ambiguity, rng)
         try:
             xys = _place(classes, rng)
-            break
         except RuntimeError:
             continue
+        if not cfg.radial_corridors or _corridors_clear(classes, xys):
+            break
     objects = []
     for cls, (x, y) in zip(classes, xys, strict=True):
         if cls.kind == "cup":
