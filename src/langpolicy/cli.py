@@ -232,6 +232,19 @@ def cmd_detector_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_detector_label(args: argparse.Namespace) -> int:
+    """Write the detector's candidates for every sub-task image of dataset directories."""
+    from langpolicy.perception.relabel import label_dataset
+
+    for d in args.data:
+        path, stats = label_dataset(d, args.model)
+        print(
+            f"{path}: {int(stats['images'])} images, target matched in "
+            f"{stats['target_matched']:.4f}, every candidate matched in {stats['all_matched']:.4f}"
+        )
+    return 0
+
+
 def cmd_detect(args: argparse.Namespace) -> int:
     """Detect the objects in an image; print them as JSON, best first."""
     import numpy as np
@@ -255,6 +268,14 @@ def cmd_detect(args: argparse.Namespace) -> int:
         out = Path(args.annotated)
         out.parent.mkdir(parents=True, exist_ok=True)
         draw_detections(image, detections).save(out)
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Run (or continue) the whole pipeline and write DIR/table.md."""
+    from langpolicy.reproduce import reproduce
+
+    reproduce(args.out, args.scale, workers=args.workers, progress=not args.no_progress)
     return 0
 
 
@@ -396,6 +417,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--resume", action="store_true", help="continue RUN/last exactly")
     q.set_defaults(func=cmd_detector_train)
+    q = dsub.add_parser(
+        "label", help="the detector's candidates for a dataset's images (for policy training)"
+    )
+    q.add_argument("--data", nargs="+", required=True, metavar="DIR")
+    q.add_argument("--model", default=None, metavar="PATH", help="default: the shipped detector")
+    q.set_defaults(func=cmd_detector_label)
 
     p = sub.add_parser("detect", help="detect the objects in an image (JSON, best first)")
     p.add_argument("image", metavar="IMAGE.png", help="a 569x320 camera image")
@@ -414,6 +441,22 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("sources", nargs="+", metavar="SRC")
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(func=cmd_dataset_merge)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="the whole pipeline (generate, train detector, train policy, evaluate) and the "
+        "table; resumable",
+    )
+    p.add_argument(
+        "--scale",
+        required=True,
+        choices=("small", "paper"),
+        help="small: ~1 h on 2 cores, normal condition only; paper: Table 1, every condition",
+    )
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--workers", type=_positive_int, default=2, metavar="K", help="processes")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_reproduce)
     return parser
 
 

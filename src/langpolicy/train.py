@@ -44,6 +44,9 @@ class TrainConfig:
     """torch intra-op threads; the GRU's small per-step ops run fastest on one (measured)."""
     budget_minutes: float = 0.0
     """Stop after this much wall-clock training (0: no limit); resumable like any stop."""
+    candidates: str = "oracle"
+    """Whose candidates the samples hold: "oracle" (ground truth) or a sidecar's name, e.g.
+    "detector" (made by `langpolicy detector label`), to train on what the policy will see."""
     policy: PolicyConfig = field(default_factory=PolicyConfig)
 
     def __post_init__(self) -> None:
@@ -298,13 +301,15 @@ def step_limits(samples: Sequence[Sample]) -> dict[str, int]:
     return out
 
 
-def load_samples(dirs: Sequence[str | Path], split: str | None) -> list[Sample]:
+def load_samples(
+    dirs: Sequence[str | Path], split: str | None, candidates: str = "oracle"
+) -> list[Sample]:
     """All sub-task samples of one split from one or more dataset directories."""
     from langpolicy.data.dataset import DatasetConfig, DemonstrationDataset
 
     out: list[Sample] = []
     for d in dirs:
-        ds = DemonstrationDataset(d, DatasetConfig(split=split))
+        ds = DemonstrationDataset(d, DatasetConfig(split=split, candidates=candidates))
         out.extend(ds[i] for i in range(len(ds)))
     return out
 
@@ -321,8 +326,8 @@ def train_on_dataset(
     """Train on the train split of dataset directories; validate on the validation split of
     `val_data` (or of `data` when none is given). Train and validation never share a scene:
     their seeds come from disjoint ranges (langpolicy.sim.seeds)."""
-    train_samples = load_samples(data, "train")
-    val_samples = load_samples(val_data or data, "validation")
+    train_samples = load_samples(data, "train", cfg.candidates)
+    val_samples = load_samples(val_data or data, "validation", cfg.candidates)
     if not train_samples:
         raise InvalidInputError(f"no training samples (train split) in {list(map(str, data))}")
     extra = {"data": [str(Path(d).resolve()) for d in data], **step_limits(train_samples)}

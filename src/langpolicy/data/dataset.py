@@ -15,7 +15,13 @@ import torch
 from torch.utils.data import Dataset
 
 from langpolicy.data import schema as S
-from langpolicy.data.candidates import candidate_slots
+from langpolicy.data.candidate_file import (
+    ORACLE,
+    CandidateTable,
+    candidate_file_path,
+    read_candidate_file,
+)
+from langpolicy.data.candidates import CandidateSlots, candidate_slots
 from langpolicy.data.columns import Columns, read_columns
 from langpolicy.data.manifest import load_manifest
 from langpolicy.data.record import decode_png
@@ -52,6 +58,10 @@ class DatasetConfig:
     shuffle_candidates: bool = True
     order_seed: int = 0
     """Changes every item's candidate order (e.g. per epoch); fixed by default."""
+    candidates: str = "oracle"
+    """Whose candidates F an item holds: "oracle" (the ground truth stored with each episode,
+    in a seeded random order) or the name of a sidecar file DIR/candidates-<name>.h5, e.g.
+    "detector" (in the detector's confidence order; see data/candidate_file.py)."""
     verify: bool = False
     """Recompute each chunk's checksum when opening (reads every byte once)."""
     cache_chunks: int = 32
@@ -98,6 +108,24 @@ class DemonstrationDataset(Dataset[Item]):
                     for name in self.config.subtasks:
                         rows.append((c, row, S.SUBTASKS.index(name), seed))
         self.index = np.array(rows, dtype=np.int64).reshape(-1, 4)
+        self._table: CandidateTable | None = None
+        self._table_rows: dict[tuple[int, int], int] = {}
+        if self.config.candidates != ORACLE:
+            self._table = read_candidate_file(
+                candidate_file_path(self.root, self.config.candidates)
+            )
+            self._table_rows = self._table.index()
+            missing = [
+                (int(seed), S.SUBTASKS[int(sub)])
+                for _, _, sub, seed in self.index
+                if (int(seed), int(sub)) not in self._table_rows
+            ]
+            if missing:
+                raise DatasetError(
+                    f"candidates-{self.config.candidates}.h5 in {self.root} lacks "
+                    f"{len(missing)} sub-tasks (first: seed {missing[0][0]} {missing[0][1]}); "
+                    "make it again for this dataset"
+                )
         self._pid = -1
         self._files: OrderedDict[int, tuple[h5py.File, Columns]] = OrderedDict()
 
@@ -135,16 +163,19 @@ class DemonstrationDataset(Dataset[Item]):
         g = f"{name}/"
         lo, hi = int(cols[g + S.OFFSETS][row]), int(cols[g + S.OFFSETS][row + 1])
         n = int(cols[g + S.N_CANDIDATES][row])
-        rng = None
-        if self.config.shuffle_candidates:
-            rng = np.random.default_rng([seed, STREAM_CANDIDATES, sub, self.config.order_seed])
-        slots = candidate_slots(
-            [str(v) for v in cols[g + S.CANDIDATE_ID][row, :n]],
-            cols[g + S.CANDIDATE_CLASS][row, :n].tolist(),
-            cols[g + S.CANDIDATE_BBOX][row, :n].tolist(),
-            str(cols[g + S.TARGET][row]),
-            rng,
-        )
+        if self._table is not None:
+            slots = self._table_slots(seed, sub)
+        else:
+            rng = None
+            if self.config.shuffle_candidates:
+                rng = np.random.default_rng([seed, STREAM_CANDIDATES, sub, self.config.order_seed])
+            slots = candidate_slots(
+                [str(v) for v in cols[g + S.CANDIDATE_ID][row, :n]],
+                cols[g + S.CANDIDATE_CLASS][row, :n].tolist(),
+                cols[g + S.CANDIDATE_BBOX][row, :n].tolist(),
+                str(cols[g + S.TARGET][row]),
+                rng,
+            )
         sentence = str(cols[g + S.SENTENCE][row])
         item: Item = {
             "states": torch.from_numpy(cols[g + S.STATES][lo:hi].copy()),  # (T, 7)
@@ -169,6 +200,16 @@ class DemonstrationDataset(Dataset[Item]):
             image = decode_png(np.asarray(png))  # (H, W, 3)
             item["image"] = torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
         return item
+
+    def _table_slots(self, seed: int, sub: int) -> CandidateSlots:
+        assert self._table is not None
+        t, r = self._table, self._table_rows[(seed, sub)]
+        return CandidateSlots(
+            t.features[r].copy(),
+            t.mask[r].copy(),
+            int(t.labels[r]),
+            tuple(str(i) for i in t.ids[r]),
+        )
 
     def close(self) -> None:
         for f, _ in self._files.values():

@@ -112,6 +112,9 @@ def detector_extra(path: str | Path | None = None) -> dict[str, Any]:
     return out
 
 
+_LOADED: dict[tuple[str, int], Detector] = {}
+
+
 class DetectorPerception:
     """Candidates from the detector, ordered by confidence (the paper's F).
 
@@ -133,7 +136,13 @@ class DetectorPerception:
         """`rng` is accepted for parity with the oracle; the detector's order is its
         confidence, so it draws nothing."""
         del rng
-        return cls(load_detector(path))
+        p = Path(path) if path is not None else SHIPPED_DETECTOR
+        stat = p.stat() if p.is_file() else None
+        key = (str(p.resolve()), stat.st_mtime_ns if stat else 0)
+        if key not in _LOADED:  # evaluation builds one perception per episode
+            _LOADED.clear()
+            _LOADED[key] = load_detector(p)
+        return cls(_LOADED[key])
 
     def candidates(self, env: Any, image: np.ndarray, target_id: str) -> CandidateSlots:
         dets = self.detector.detect(image)
