@@ -17,8 +17,9 @@ from torch.utils.data import DataLoader, Dataset
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.checkpoint import load_policy, load_state, save_policy
+from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
-from langpolicy.policy.model import LanguagePolicy, PolicyConfig
+from langpolicy.policy.variants import build_policy
 
 Sample = dict[str, Any]
 """One sub-task sample (langpolicy.data.dataset items): states (T, 7), sentence, F (C, 5),
@@ -144,7 +145,7 @@ class Trainer:
         words = WordTable.build(
             cfg.policy.encoder, training_vocabulary([s["sentence"] for s in samples]), glove_path
         )
-        self.policy = LanguagePolicy(cfg.policy, words)
+        self.policy = build_policy(cfg.policy, words)  # cfg.policy.variant picks the model
         self.policy.normalizer.fit(np.concatenate([np.asarray(s["states"]) for s in samples]))
         self._samples = samples
         self.opt = torch.optim.Adam(

@@ -14,7 +14,7 @@ from langpolicy.data.record import STREAM_LANGUAGE
 from langpolicy.errors import InvalidInputError
 from langpolicy.evaluate.events import EpisodeProbe
 from langpolicy.lang.describe import Description, describe_pick, describe_pour
-from langpolicy.policy.model import ActOutput, LanguagePolicy
+from langpolicy.policy.base import ActOutput, PolicyModule
 from langpolicy.sim.env import ACTION_HIGH, ACTION_LOW, EnvConfig, TabletopEnv
 from langpolicy.sim.scene import Scene
 from langpolicy.sim.seeds import stream
@@ -146,7 +146,7 @@ def generated_texts(scene: Scene, heldout: bool = False) -> tuple[str, str]:
 
 def _subtask(
     env: TabletopEnv,
-    policy: LanguagePolicy,
+    policy: PolicyModule,
     perception: Perception,
     state: np.ndarray,
     info: dict[str, Any],
@@ -168,7 +168,10 @@ def _subtask(
     attn = policy.reset(slots.features, slots.mask, text, given)
     ids = tuple(i for i, m in zip(slots.ids, slots.mask, strict=True) if m)
     attention = {i: float(a) for i, a, m in zip(slots.ids, attn, slots.mask, strict=True) if m}
-    attended = max(attention, key=lambda k: attention[k]) if attention else ""
+    # a variant without attention (uniform) attends to nothing: no attention accuracy
+    attended = (
+        max(attention, key=lambda k: attention[k]) if attention and policy.has_attention else ""
+    )
     states = [state.tolist()]
     probe.start(name, env, info)
     steps, done, blown = 0, False, False
@@ -214,7 +217,7 @@ def _hold(
 
 
 def run_episode(
-    policy: LanguagePolicy,
+    policy: PolicyModule,
     scene: Scene,
     perception: Perception,
     *,

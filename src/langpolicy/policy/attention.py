@@ -18,7 +18,24 @@ class GatedTanh(nn.Module):
         return torch.tanh(self.lin(x)) * torch.sigmoid(self.gate(x))
 
 
-class SemanticModel(nn.Module):
+def encode_sentence(gru: nn.GRU, words: torch.Tensor, word_mask: torch.Tensor) -> torch.Tensor:
+    """words (B, L, d), word_mask (B, L) bool -> s (B, S): the GRU state after the last
+    real word (an empty sentence gives the initial zero state)."""
+    lengths = word_mask.sum(dim=1)  # (B,)
+    out, _ = gru(words)  # (B, L, S)
+    idx = (lengths - 1).clamp(min=0)
+    s = out[torch.arange(words.shape[0]), idx]  # (B, S)
+    return torch.where((lengths > 0).unsqueeze(-1), s, torch.zeros_like(s))
+
+
+class SemanticModule(nn.Module):
+    """What the controller reads a task embedding from: forward(words, word_mask, features,
+    candidate_mask) -> (e (B, out_dim), attention (B, C), logits (B, C))."""
+
+    out_dim: int
+
+
+class SemanticModel(SemanticModule):
     """s = GRU(V); a_i = w_a^T f_a([f_i, s]); a = softmax(a); e' = sum_i a_i f_i;
     e = ReLU(W [e', s] + b)."""
 
@@ -40,13 +57,8 @@ class SemanticModel(nn.Module):
         self.out_dim = feature_dim + sentence_dim if raw_task else task_dim
 
     def sentence(self, words: torch.Tensor, word_mask: torch.Tensor) -> torch.Tensor:
-        """words (B, L, d), word_mask (B, L) bool -> s (B, S): the GRU state after the last
-        real word (an empty sentence gives the initial zero state)."""
-        lengths = word_mask.sum(dim=1)  # (B,)
-        out, _ = self.sentence_gru(words)  # (B, L, S)
-        idx = (lengths - 1).clamp(min=0)
-        s = out[torch.arange(words.shape[0]), idx]  # (B, S)
-        return torch.where((lengths > 0).unsqueeze(-1), s, torch.zeros_like(s))
+        """words (B, L, d), word_mask (B, L) bool -> s (B, S) (see encode_sentence)."""
+        return encode_sentence(self.sentence_gru, words, word_mask)
 
     def forward(
         self,

@@ -12,12 +12,15 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from langpolicy.errors import CheckpointError, InvalidInputError
+from langpolicy.policy.base import PolicyModule
+from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
-from langpolicy.policy.model import MODEL_VERSION, LanguagePolicy, PolicyConfig
+from langpolicy.policy.model import MODEL_VERSION
+from langpolicy.policy.variants import build_policy
 
 
 def save_policy(
-    policy: LanguagePolicy, path: str | Path, extra: dict[str, Any] | None = None
+    policy: PolicyModule, path: str | Path, extra: dict[str, Any] | None = None
 ) -> None:
     """Write `path` (.safetensors) atomically; the header carries everything to rebuild."""
     p = Path(path)
@@ -49,8 +52,9 @@ def read_header(path: str | Path) -> dict[str, str]:
         raise CheckpointError(f"{p} is not a readable policy checkpoint ({err})") from err
 
 
-def load_policy(path: str | Path, expect: PolicyConfig | None = None) -> LanguagePolicy:
-    """Rebuild a policy from `path`; `expect` (if given) must equal the saved config."""
+def load_policy(path: str | Path, expect: PolicyConfig | None = None) -> PolicyModule:
+    """Rebuild a policy from `path` (its config's variant; a header without one is "ours");
+    `expect` (if given) must equal the saved config."""
     p = Path(path)
     meta = read_header(p)
     if meta.get("model_version") != str(MODEL_VERSION):
@@ -68,7 +72,7 @@ def load_policy(path: str | Path, expect: PolicyConfig | None = None) -> Languag
         raise CheckpointError(
             f"{p} was trained with config {config.to_dict()}, not the requested {expect.to_dict()}"
         )
-    policy = LanguagePolicy(config, WordTable(meta["encoder"], vocab, dim))
+    policy = build_policy(config, WordTable(meta["encoder"], vocab, dim))
     try:
         state = load_file(str(p))
         policy.load_state_dict(state)

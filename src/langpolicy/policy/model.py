@@ -2,121 +2,56 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
-from typing import Any
-
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch import nn
 
 from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
-from langpolicy.policy.attention import SemanticModel
+from langpolicy.policy.attention import SemanticModel, SemanticModule
+from langpolicy.policy.base import (
+    ActOutput,
+    PolicyModule,
+    check_candidates,
+    check_state,
+    smooth_gripper,
+)
+from langpolicy.policy.config import CLASS_ENCODINGS, N_CLASSES, PolicyConfig
 from langpolicy.policy.controller import Controller
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import LossWeights, attention_loss, masked_mse
 from langpolicy.policy.normalize import Normalizer
 
+__all__ = [
+    "CLASS_ENCODINGS",
+    "MODEL_VERSION",
+    "N_CLASSES",
+    "ActOutput",
+    "LanguagePolicy",
+    "PolicyConfig",
+    "smooth_gripper",
+]
+
 MODEL_VERSION = 1
-CLASS_ENCODINGS = ("index", "onehot")
-N_CLASSES = 23
 
 
-@dataclass(frozen=True)
-class PolicyConfig:
-    """Model shape; defaults are the paper's sizes."""
+class LanguagePolicy(PolicyModule):
+    """The paper's model: words + candidates -> e; states -> motor primitive -> r_{t+1}.
 
-    encoder: str = "minilm"
-    sentence_dim: int = 32
-    attention_dim: int = 64
-    task_dim: int = 32
-    raw_task: bool = False
-    """Feed the controller [e', s] as the released code did, instead of e = ReLU(W[e', s])."""
-    class_encoding: str = "index"
-    """"index": f = [class / 22, box] as the paper; "onehot": [one-hot class (23), box]
-    (a deviation: the attention no longer has to untangle colour, size and shape from one
-    number)."""
-    controller_hidden: int = 7
-    mlp_width: int = 77
-    n_basis: int = 11
-    trajectory_points: int = 16
-    """L_t also compares H(phi_j) w_t at this many phases over [0, 1] with the demonstration
-    (the paper's whole-trajectory loss); 0 keeps only the next-step term."""
-    gripper_smoothing: int = 9
-    """Window (steps) of the moving average that smooths the binary gripper target."""
-    loss: LossWeights = field(default_factory=LossWeights)
+    `loss` (a variant's preset, langpolicy.policy.variants) replaces config.loss; subclasses
+    may swap the semantic model through `build_semantic` (the FF-attention ablation).
+    """
 
-    def __post_init__(self) -> None:
-        for name in (
-            "sentence_dim",
-            "attention_dim",
-            "task_dim",
-            "controller_hidden",
-            "mlp_width",
-            "n_basis",
-        ):
-            if getattr(self, name) < 1:
-                raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.trajectory_points < 0:
-            raise InvalidInputError(f"trajectory_points must be >= 0, got {self.trajectory_points}")
-        if self.class_encoding not in CLASS_ENCODINGS:
-            raise InvalidInputError(
-                f"class_encoding must be one of {CLASS_ENCODINGS}, got {self.class_encoding!r}"
-            )
-        if self.gripper_smoothing < 1 or self.gripper_smoothing % 2 == 0:
-            raise InvalidInputError(
-                f"gripper_smoothing must be an odd number >= 1, got {self.gripper_smoothing}"
-            )
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> PolicyConfig:
-        d = dict(d)
-        d["loss"] = LossWeights(**d.get("loss", {}))
-        return cls(**d)
-
-
-@dataclass
-class ActOutput:
-    """What one control step returns (raw units)."""
-
-    target: np.ndarray  # (7,) next joint targets + gripper command
-    attention: np.ndarray  # (C,) over the candidates
-    phi: float
-    trajectory: np.ndarray  # (P, 7) predicted rest of the trajectory, phases phi..1
-
-
-def smooth_gripper(states: torch.Tensor, window: int) -> torch.Tensor:
-    """Moving average of the gripper channel over time: (B, T, D) -> (B, T, D)."""
-    if window <= 1:
-        return states
-    g = states[..., -1:].transpose(1, 2)  # (B, 1, T)
-    g = F.pad(g, (window // 2, window // 2), mode="replicate")
-    g = F.avg_pool1d(g, window, stride=1).transpose(1, 2)  # (B, T, 1)
-    return torch.cat([states[..., :-1], g], dim=-1)
-
-
-class LanguagePolicy(nn.Module):
-    """The paper's model: words + candidates -> e; states -> motor primitive -> r_{t+1}."""
-
-    def __init__(self, config: PolicyConfig, words: WordTable) -> None:
+    def __init__(
+        self, config: PolicyConfig, words: WordTable, loss: LossWeights | None = None
+    ) -> None:
         super().__init__()
         self.config = config
         self.words = words
+        self.loss_weights = config.loss if loss is None else loss
         self.normalizer = Normalizer(N_DOF)
-        feature_dim = 5 if config.class_encoding == "index" else N_CLASSES + 4
-        self.semantic = SemanticModel(
-            words.dim,
-            feature_dim,
-            config.sentence_dim,
-            config.attention_dim,
-            config.task_dim,
-            config.raw_task,
-        )
+        self.semantic = self.build_semantic(config, words)
         self.controller = Controller(
             N_DOF,
             self.semantic.out_dim,
@@ -131,6 +66,18 @@ class LanguagePolicy(nn.Module):
         self.phase_floor = 0.5
         """Least phase progress per step, as a share of delta_phi (with monotone_phase)."""
         self._attention: np.ndarray | None = None
+
+    def build_semantic(self, config: PolicyConfig, words: WordTable) -> SemanticModule:
+        """(words, word_mask, features, candidate_mask) -> (e (B, E), a (B, C), logits (B, C));
+        the module has `out_dim` = E."""
+        return SemanticModel(
+            words.dim,
+            config.feature_dim,
+            config.sentence_dim,
+            config.attention_dim,
+            config.task_dim,
+            config.raw_task,
+        )
 
     # --- training ------------------------------------------------------------------
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
@@ -157,8 +104,11 @@ class LanguagePolicy(nn.Module):
         l_phi = masked_mse(phi, phi_star.clamp(max=1.0), mask)
         l_w = masked_mse(w[:, 1:], w[:, :-1], step_mask)
         l_delta = F.mse_loss(delta, 1.0 / (length - 1).clamp(min=1))
-        l_att = attention_loss(logits, batch[K.ATTENTION_LABEL])
-        wts = cfg.loss
+        if self.has_attention:
+            l_att = attention_loss(logits, batch[K.ATTENTION_LABEL])
+        else:  # no attention to supervise (the FF-attention ablation)
+            l_att = r.new_zeros(())
+        wts = self.loss_weights
         loss = (
             wts.attention * l_att
             + wts.trajectory * l_traj
@@ -177,18 +127,11 @@ class LanguagePolicy(nn.Module):
             "phase": float(l_phi.detach()),
             "weights": float(l_w.detach()),
             "delta": float(l_delta.detach()),
-            "attention_accuracy": float(acc.detach()) if acc.numel() else float("nan"),
+            "attention_accuracy": (
+                float(acc.detach()) if acc.numel() and self.has_attention else float("nan")
+            ),
         }
         return loss, info
-
-    def encode_features(self, f: torch.Tensor) -> torch.Tensor:
-        """Candidates (..., 5) = [class / 22, box] -> what the attention sees."""
-        if self.config.class_encoding == "index":
-            return f
-        idx = (f[..., 0] * (N_CLASSES - 1)).round().long().clamp(0, N_CLASSES - 1)
-        onehot = F.one_hot(idx, N_CLASSES).to(f.dtype)
-        present = (f.abs().sum(-1, keepdim=True) > 0).to(f.dtype)  # empty slots stay zero
-        return torch.cat([onehot * present, f[..., 1:]], dim=-1)  # (..., 27)
 
     def _whole_trajectory_loss(
         self, r: torch.Tensor, w: torch.Tensor, mask: torch.Tensor, length: torch.Tensor
@@ -207,14 +150,7 @@ class LanguagePolicy(nn.Module):
     ) -> np.ndarray:
         """Start a sub-task: candidates (C, 5) + mask (C,), the sentence, the start state (7,).
         Returns the attention over the candidates (C,)."""
-        f = np.asarray(features, dtype=np.float32)
-        if f.ndim != 2 or f.shape[1] != 5:
-            raise InvalidInputError(f"features must have shape (C, 5), got {f.shape}")
-        m = np.asarray(candidate_mask, dtype=bool)
-        if m.shape != (f.shape[0],):
-            raise InvalidInputError(
-                f"candidate_mask must have shape ({f.shape[0]},), got {m.shape}"
-            )
+        f, m = check_candidates(features, candidate_mask)
         ids, wmask = self.words.ids([sentence], extend=True, warn=True)
         words = self.words(ids)
         e, attn, _ = self.semantic(
@@ -224,7 +160,7 @@ class LanguagePolicy(nn.Module):
             torch.as_tensor(m).unsqueeze(0),
         )
         self._e = e
-        r0 = self.normalizer(torch.as_tensor(_state(state)).unsqueeze(0))
+        r0 = self.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))
         self._hidden = self.controller.initial_hidden(r0)
         self._phi = None
         self._attention = attn[0].numpy()
@@ -235,7 +171,7 @@ class LanguagePolicy(nn.Module):
         """One control step in O(1): the recurrent state is carried between calls."""
         if self._e is None or self._hidden is None or self._attention is None:
             raise InvalidInputError("call reset(...) before act(...)")
-        r = self.normalizer(torch.as_tensor(_state(state)).unsqueeze(0))  # (1, D)
+        r = self.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))  # (1, D)
         nxt, w, phi, delta, self._hidden = self.controller.step(r, self._hidden, self._e)
         if self.monotone_phase:
             # Deviation (inference only): the phase never stalls. Where the demonstrations
@@ -253,10 +189,3 @@ class LanguagePolicy(nn.Module):
             phi=float(phi[0]),
             trajectory=self.normalizer.inverse(traj)[0].numpy().astype(np.float64),
         )
-
-
-def _state(state: np.ndarray) -> np.ndarray:
-    s = np.asarray(state, dtype=np.float32)
-    if s.shape != (N_DOF,) or not np.isfinite(s).all():
-        raise InvalidInputError(f"state must be a finite ({N_DOF},) vector, got {s.shape}")
-    return s

@@ -1,0 +1,125 @@
+"""PolicyModule: the contract every variant keeps with the trainer, checkpoints and runner."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from langpolicy.constants import N_DOF
+from langpolicy.errors import InvalidInputError
+from langpolicy.policy.config import N_CLASSES, PolicyConfig
+from langpolicy.policy.language import WordTable
+from langpolicy.policy.normalize import Normalizer
+
+INFO_KEYS: tuple[str, ...] = ("loss", "attention_accuracy")
+"""What every forward's info dict holds (the trainer logs them; validation keeps the best
+`loss`); variants add their own named losses."""
+
+
+@dataclass
+class ActOutput:
+    """What one control step returns (raw units)."""
+
+    target: np.ndarray  # (7,) next joint targets + gripper command
+    attention: np.ndarray  # (C,) over the candidates (uniform where a variant has none)
+    phi: float
+    trajectory: np.ndarray  # (P, 7) predicted rest of the trajectory, phases phi..1; a variant
+    # without a look-ahead gives its next target alone (P = 1)
+
+
+class PolicyModule(nn.Module):
+    """What the trainer, checkpoints and the runner rely on; variants subclass it.
+
+    * ``forward(batch) -> (loss, info)``: a teacher-forced scalar loss over a policy batch
+      (langpolicy.policy.batch) and floats named in INFO_KEYS (plus the variant's own);
+    * ``reset(features (C, 5), mask (C,), sentence, state (7,)) -> attention (C,)``;
+    * ``act(state (7,)) -> ActOutput``: one O(1) control step; ``phi`` drives the runner's
+      stop rule (a sub-task ends at phi >= 0.95).
+
+    Subclasses set ``config``, ``words`` and ``normalizer`` (its statistics are saved in
+    every checkpoint) and ``has_attention`` (False: the attention returned is uniform over
+    the candidates and means nothing).
+    """
+
+    config: PolicyConfig
+    words: WordTable
+    normalizer: Normalizer
+    has_attention: bool = True
+
+    @property
+    def variant(self) -> str:
+        return self.config.variant
+
+    def encode_features(self, f: torch.Tensor) -> torch.Tensor:
+        """Candidates (..., 5) = [class / 22, box] -> what the model sees (config.feature_dim)."""
+        if self.config.class_encoding == "index":
+            return f
+        idx = (f[..., 0] * (N_CLASSES - 1)).round().long().clamp(0, N_CLASSES - 1)
+        onehot = F.one_hot(idx, N_CLASSES).to(f.dtype)
+        present = (f.abs().sum(-1, keepdim=True) > 0).to(f.dtype)  # empty slots stay zero
+        return torch.cat([onehot * present, f[..., 1:]], dim=-1)  # (..., 27)
+
+    def reset(
+        self, features: np.ndarray, candidate_mask: np.ndarray, sentence: str, state: np.ndarray
+    ) -> np.ndarray:
+        raise NotImplementedError
+
+    def act(self, state: np.ndarray, horizon: int = 20) -> ActOutput:
+        raise NotImplementedError
+
+
+def smooth_gripper(states: torch.Tensor, window: int) -> torch.Tensor:
+    """Moving average of the gripper channel over time: (B, T, D) -> (B, T, D)."""
+    if window <= 1:
+        return states
+    g = states[..., -1:].transpose(1, 2)  # (B, 1, T)
+    g = F.pad(g, (window // 2, window // 2), mode="replicate")
+    g = F.avg_pool1d(g, window, stride=1).transpose(1, 2)  # (B, T, 1)
+    return torch.cat([states[..., :-1], g], dim=-1)
+
+
+def phase_targets(length: torch.Tensor, steps: int) -> torch.Tensor:
+    """phi*_t = t / (T - 1), clamped to 1 on padding: lengths (B,) -> (B, steps)."""
+    t = torch.arange(steps, device=length.device, dtype=torch.float32)
+    phi = t.unsqueeze(0) / (length.to(t.dtype) - 1).clamp(min=1).unsqueeze(1)
+    return phi.clamp(max=1.0)
+
+
+def check_candidates(
+    features: np.ndarray, candidate_mask: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Validate reset()'s candidates: (C, 5) float32 features and a (C,) bool mask."""
+    f = np.asarray(features, dtype=np.float32)
+    if f.ndim != 2 or f.shape[1] != 5:
+        raise InvalidInputError(f"features must have shape (C, 5), got {f.shape}")
+    m = np.asarray(candidate_mask, dtype=bool)
+    if m.shape != (f.shape[0],):
+        raise InvalidInputError(f"candidate_mask must have shape ({f.shape[0]},), got {m.shape}")
+    return f, m
+
+
+def check_state(state: np.ndarray) -> np.ndarray:
+    """A finite (7,) robot state as float32."""
+    s = np.asarray(state, dtype=np.float32)
+    if s.shape != (N_DOF,) or not np.isfinite(s).all():
+        raise InvalidInputError(f"state must be a finite ({N_DOF},) vector, got {s.shape}")
+    return s
+
+
+def uniform_attention(mask: np.ndarray) -> np.ndarray:
+    """(C,) bool -> (C,) float32: 1/n on the n real candidates, 0 on empty slots."""
+    m = np.asarray(mask, dtype=bool)
+    n = int(m.sum())
+    return (m / n if n else np.zeros(m.shape)).astype(np.float32)
+
+
+def attention_accuracy(attn: torch.Tensor, label: torch.Tensor) -> float:
+    """Share of samples whose most attended candidate is the target (label < 0 masked)."""
+    valid = label >= 0
+    if not bool(valid.any()):
+        return float("nan")
+    return float((attn.argmax(-1) == label)[valid].float().mean().detach())

@@ -1,0 +1,81 @@
+"""PolicyConfig: the model's shape and which variant (ours, a baseline, an ablation) it is."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from langpolicy.errors import InvalidInputError
+from langpolicy.policy.losses import LossWeights
+
+CLASS_ENCODINGS = ("index", "onehot")
+N_CLASSES = 23
+DEFAULT_VARIANT = "ours"
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Model shape; defaults are the paper's sizes."""
+
+    encoder: str = "minilm"
+    sentence_dim: int = 32
+    attention_dim: int = 64
+    task_dim: int = 32
+    raw_task: bool = False
+    """Feed the controller [e', s] as the released code did, instead of e = ReLU(W[e', s])."""
+    class_encoding: str = "index"
+    """"index": f = [class / 22, box] as the paper; "onehot": [one-hot class (23), box]
+    (a deviation: the attention no longer has to untangle colour, size and shape from one
+    number)."""
+    controller_hidden: int = 7
+    mlp_width: int = 77
+    n_basis: int = 11
+    trajectory_points: int = 16
+    """L_t also compares H(phi_j) w_t at this many phases over [0, 1] with the demonstration
+    (the paper's whole-trajectory loss); 0 keeps only the next-step term."""
+    gripper_smoothing: int = 9
+    """Window (steps) of the moving average that smooths the binary gripper target."""
+    loss: LossWeights = field(default_factory=LossWeights)
+    variant: str = DEFAULT_VARIANT
+    """Which model this config builds: a name of langpolicy.policy.variants.VARIANTS ("ours":
+    the paper's model; the baselines and ablations of Tables 1-2). A checkpoint saved before
+    the field existed loads as "ours"."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "sentence_dim",
+            "attention_dim",
+            "task_dim",
+            "controller_hidden",
+            "mlp_width",
+            "n_basis",
+        ):
+            if getattr(self, name) < 1:
+                raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.trajectory_points < 0:
+            raise InvalidInputError(f"trajectory_points must be >= 0, got {self.trajectory_points}")
+        if self.class_encoding not in CLASS_ENCODINGS:
+            raise InvalidInputError(
+                f"class_encoding must be one of {CLASS_ENCODINGS}, got {self.class_encoding!r}"
+            )
+        if self.gripper_smoothing < 1 or self.gripper_smoothing % 2 == 0:
+            raise InvalidInputError(
+                f"gripper_smoothing must be an odd number >= 1, got {self.gripper_smoothing}"
+            )
+        from langpolicy.policy.variants.registry import check_variant  # the one registry
+
+        check_variant(self)
+
+    @property
+    def feature_dim(self) -> int:
+        """What one candidate becomes after the class encoding: 5 or 23 + 4."""
+        return 5 if self.class_encoding == "index" else N_CLASSES + 4
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PolicyConfig:
+        d = dict(d)
+        d["loss"] = LossWeights(**d.get("loss", {}))
+        return cls(**d)

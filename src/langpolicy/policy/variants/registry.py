@@ -1,0 +1,92 @@
+"""VARIANTS: every model the tables compare, by name; build_policy(config, words) builds one."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from langpolicy.errors import InvalidInputError, unknown
+from langpolicy.policy.losses import LossWeights
+
+if TYPE_CHECKING:
+    from langpolicy.policy.base import PolicyModule
+    from langpolicy.policy.config import PolicyConfig
+    from langpolicy.policy.language import WordTable
+
+Builder = Callable[["PolicyConfig", "WordTable", "LossWeights | None"], "PolicyModule"]
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One registered model: how to build it, and what it is (for docs and tables)."""
+
+    name: str
+    module: str
+    """The module (under langpolicy.policy.variants, or model for ours) holding `cls`."""
+    cls: str
+    summary: str
+    loss: LossWeights | None = None
+    """A loss preset that replaces PolicyConfig.loss (the loss-subset ablations)."""
+
+    def builder(self) -> Builder:
+        import importlib
+
+        module = importlib.import_module(self.module)
+        built: Builder = getattr(module, self.cls)
+        return built
+
+
+_OURS = "langpolicy.policy.model"
+_HERE = "langpolicy.policy.variants."
+_NO_CONTROLLER_LOSSES = {"phase": 0.0, "weights": 0.0, "delta": 0.0}
+
+VARIANTS: dict[str, Variant] = {
+    v.name: v
+    for v in (
+        Variant("ours", _OURS, "LanguagePolicy", "the paper's model (Table 2 row 12)"),
+        Variant(
+            "loss-trajectory-only",
+            _OURS,
+            "LanguagePolicy",
+            "ours trained on L_t alone (Table 2 row 1)",
+            LossWeights(attention=0.0, **_NO_CONTROLLER_LOSSES),
+        ),
+        Variant(
+            "loss-no-attention",
+            _OURS,
+            "LanguagePolicy",
+            "ours with every controller loss but no L_a (Table 2 row 2)",
+            LossWeights(attention=0.0),
+        ),
+        Variant(
+            "loss-attention-trajectory",
+            _OURS,
+            "LanguagePolicy",
+            "ours trained on L_a + L_t (Table 2 row 3)",
+            LossWeights(**_NO_CONTROLLER_LOSSES),
+        ),
+    )
+}
+"""Registering a variant: one module with a PolicyModule subclass taking (config, words,
+loss), and one line here."""
+
+
+def check_variant(config: PolicyConfig) -> None:
+    """InvalidInputError unless config.variant is registered (and leaves loss alone where
+    the variant fixes it)."""
+    if config.variant not in VARIANTS:
+        raise unknown("variant", config.variant, VARIANTS)
+    preset = VARIANTS[config.variant].loss
+    if preset is not None and config.loss != LossWeights():
+        raise InvalidInputError(
+            f"variant {config.variant!r} fixes the loss weights to {preset}; leave "
+            f"PolicyConfig.loss at its defaults, got {config.loss}"
+        )
+
+
+def build_policy(config: PolicyConfig, words: WordTable) -> PolicyModule:
+    """The untrained model `config.variant` names (the one way every caller builds one)."""
+    check_variant(config)
+    variant = VARIANTS[config.variant]
+    return variant.builder()(config, words, variant.loss)
