@@ -66,6 +66,36 @@ VARIANTS: dict[str, Variant] = {
             "ours trained on L_a + L_t (Table 2 row 3)",
             LossWeights(**_NO_CONTROLLER_LOSSES),
         ),
+        Variant(
+            "ff-attention",
+            _HERE + "ff_attention",
+            "FFAttentionPolicy",
+            "no attention: an MLP over all candidates and s gives e (Table 2 row 4)",
+        ),
+        Variant(
+            "rnn-controller",
+            _HERE + "rnn_controller",
+            "RNNControllerPolicy",
+            "attention kept; a 3-layer LSTM predicts the next configuration (Table 2 row 5)",
+        ),
+        Variant(
+            "ff-step",
+            _HERE + "ff_step",
+            "FFStepPolicy",
+            "attention kept; an MLP replaces the motor primitive (Table 2 row 6)",
+        ),
+        Variant(
+            "full-rnn",
+            _HERE + "full_rnn",
+            "FullRNNPolicy",
+            "baseline: a 3-layer LSTM on all candidates and s (Table 1)",
+        ),
+        Variant(
+            "pay-attention",
+            _HERE + "pay_attention",
+            "PayAttentionPolicy",
+            "baseline: PayAttention!, the sentence parsed into a fixed alphabet (Table 1)",
+        ),
     )
 }
 """Registering a variant: one module with a PolicyModule subclass taking (config, words,
