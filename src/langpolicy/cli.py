@@ -272,11 +272,38 @@ def cmd_detect(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    """Run (or continue) the whole pipeline and write DIR/table.md."""
-    from langpolicy.reproduce import reproduce
+    """Run (or continue) the whole pipeline and write DIR/table.md; or, given table1|2|3,
+    train and evaluate that table's rows and write RESULTS/tableN.md."""
+    if args.table is None:
+        from langpolicy.errors import InvalidInputError
+        from langpolicy.reproduce import reproduce
 
-    reproduce(args.out, args.scale, workers=args.workers, progress=not args.no_progress)
+        if args.budget_minutes:
+            raise InvalidInputError("--budget-minutes applies to table1|table2|table3 only")
+        reproduce(args.out, args.scale, workers=args.workers, progress=not args.no_progress)
+        return 0
+    from langpolicy.reproduce.tables import reproduce_table
+
+    reproduce_table(
+        args.table,
+        args.out,
+        args.scale,
+        budget_minutes=args.budget_minutes,
+        results_dir=args.results,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
     return 0
+
+
+def _minutes(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number of minutes >= 0, got {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -445,7 +472,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "reproduce",
         help="the whole pipeline (generate, train detector, train policy, evaluate) and the "
-        "table; resumable",
+        "table, or one of the paper's tables (baselines, ablations, generalization); resumable",
+    )
+    p.add_argument(
+        "table",
+        nargs="?",
+        choices=("table1", "table2", "table3"),
+        help="table1: baselines (GT and CL); table2: ablations and dataset sizes; table3: "
+        "held-out lighting and words (default: the pipeline's own table)",
     )
     p.add_argument(
         "--scale",
@@ -453,7 +487,20 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("small", "paper"),
         help="small: ~1 h on 2 cores, normal condition only; paper: Table 1, every condition",
     )
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--out", required=True, metavar="DIR", help="runs, data and detector")
+    p.add_argument(
+        "--budget-minutes",
+        type=_minutes,
+        default=0.0,
+        metavar="M",
+        help="tables: wall-clock training budget per row, on top of the scale's steps (0: none)",
+    )
+    p.add_argument(
+        "--results",
+        default="docs/results",
+        metavar="DIR",
+        help="tables: where tableN.md, .json and .png go (default: docs/results)",
+    )
     p.add_argument("--workers", type=_positive_int, default=2, metavar="K", help="processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)

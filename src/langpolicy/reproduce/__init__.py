@@ -9,6 +9,11 @@ running the same command again. DIR holds:
 * ``policy/``: the policy's checkpoints (``best.safetensors``: lowest validation loss);
 * ``eval/<condition>/``: ``metrics.json`` and ``episodes.jsonl`` per test condition;
 * ``table.md``, ``table.json``: the paper's Table 1, one row per condition.
+
+``langpolicy reproduce table1|table2|table3`` (langpolicy.reproduce.tables) shares DIR's data
+and detector and adds ``runs/<hash>/``: one training run per distinct row config (its hash
+covers the config, the budget and the data), with ``eval/<mode>-<condition>-<perception>/``
+beside it; the tables go to docs/results/tableN.{md,json,png}.
 """
 
 from langpolicy.reproduce.pipeline import (
@@ -18,6 +23,7 @@ from langpolicy.reproduce.pipeline import (
     reproduce,
     table_row,
 )
+from langpolicy.reproduce.rows import TABLES
 from langpolicy.reproduce.scale import (
     CONDITIONS,
     EVAL_SEED,
@@ -39,6 +45,7 @@ __all__ = [
     "REPRODUCE_VERSION",
     "SCALES",
     "SMALL",
+    "TABLES",
     "TABLE_COLUMNS",
     "TRAIN_SEED",
     "VAL_SEED",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Final
@@ -26,12 +26,13 @@ class Stages:
 
     NAMES: Final[tuple[str, ...]] = ("data", "detector", "policy", "evaluate", "table")
 
-    def __init__(self, log: Callable[[str], None]) -> None:
+    def __init__(self, log: Callable[[str], None], names: Sequence[str] = NAMES) -> None:
         self.log = log
+        self.names = tuple(names)
         self.status: dict[str, str] = {}
 
     def _tag(self, name: str) -> str:
-        return f"reproduce [{self.NAMES.index(name) + 1}/{len(self.NAMES)}] {name}"
+        return f"reproduce [{self.names.index(name) + 1}/{len(self.names)}] {name}"
 
     def skip(self, name: str, why: str) -> None:
         self.status[name] = "skipped"

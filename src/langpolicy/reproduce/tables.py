@@ -1,0 +1,170 @@
+"""`langpolicy reproduce tableN`: train what is missing, evaluate every row, write the table."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final
+
+from langpolicy.errors import InvalidInputError, unknown
+from langpolicy.policy.config import PolicyConfig
+from langpolicy.reproduce import runs
+from langpolicy.reproduce.paper import PAPER_FIGURES
+from langpolicy.reproduce.render import format_results, plot_seq, row_values
+from langpolicy.reproduce.rows import Row, TableSpec, table_spec
+from langpolicy.reproduce.scale import EVAL_SEED, SCALES, ReproduceScale, check_scale
+from langpolicy.reproduce.stages import Stages, log_line, stage_data, stage_detector, wall
+
+RESULTS_DIR: Final[str] = "docs/results"
+TABLE_STAGES: Final[tuple[str, ...]] = ("data", "detector", "rows")
+NOTES: Final[dict[str, tuple[str, ...]]] = {
+    "table1": ("Ours (GT) is not in the paper's table; it shows what GT mode does to ours.",),
+    "table2": (
+        "Rows marked 'beyond the paper' have no figures to compare with: a trained word table "
+        "instead of the frozen MiniLM vectors, and oracle candidates instead of the detector.",
+    ),
+    "table3": (
+        "The paper's 'Language' row used 160 sentences of four new users; ours uses the "
+        "generator's sentences with every synonym class's held-out word.",
+    ),
+}
+
+
+@dataclass(frozen=True)
+class TableResult:
+    """The table as written, where, and what each row did ("trained" / "cached")."""
+
+    results: dict[str, Any]
+    markdown: str
+    paths: dict[str, Path]
+    rows: dict[str, str]
+
+
+def _skeleton(spec: TableSpec, scale: ReproduceScale, budget: float) -> dict[str, Any]:
+    from langpolicy.train import TrainConfig
+
+    train = TrainConfig(steps=scale.policy_steps)
+    figures = PAPER_FIGURES[spec.name]
+    return {
+        "table": spec.name,
+        "title": spec.title,
+        "paper_label": spec.paper_label,
+        "columns": list(spec.columns),
+        "scale": scale.to_dict(),
+        "budget": {
+            "steps": scale.policy_steps,
+            "minutes": budget,
+            "batch_size": train.batch_size,
+            "lr": train.lr,
+        },
+        "evaluation": {"episodes": scale.eval_episodes, "seed": EVAL_SEED},
+        "notes": list(NOTES.get(spec.name, ())),
+        "rows": [
+            {
+                "key": r.key,
+                "label": r.label,
+                "variant": r.variant,
+                "evaluation": r.evaluation.name,
+                "status": "pending",
+                "paper": figures.get(r.key) if r.paper else None,
+            }
+            for r in spec.rows
+        ],
+    }
+
+
+def write_table(results: dict[str, Any], directory: str | Path) -> dict[str, Path]:
+    """DIR/tableN.json, tableN.md and tableN.png (seq success per row), written atomically."""
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    name = results["table"]
+    paths = {ext: d / f"{name}.{ext}" for ext in ("json", "md", "png")}
+    for ext, text in (
+        ("json", json.dumps(results, indent=2) + "\n"),
+        ("md", format_results(results)),
+    ):
+        tmp = paths[ext].with_name(paths[ext].name + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(paths[ext])
+    tmp = d / f".{name}.tmp.png"
+    plot_seq(results, tmp)
+    tmp.replace(paths["png"])
+    return paths
+
+
+def _row_run(row: Row, scale: ReproduceScale, budget: float) -> runs.TrainSpec:
+    base = scale.policy if scale.policy is not None else PolicyConfig()
+    return runs.TrainSpec(row.policy_config(base), scale.policy_steps, row.episodes(scale), budget)
+
+
+def reproduce_table(
+    table: str,
+    out: str | Path,
+    scale: str | ReproduceScale,
+    *,
+    budget_minutes: float = 0.0,
+    results_dir: str | Path = RESULTS_DIR,
+    workers: int = 2,
+    progress: bool = True,
+    log: runs.Log = log_line,
+) -> TableResult:
+    """Run (or continue) one table into `out` (sharing its data and detector with the
+    pipeline); every row is trained under the same budget (`scale.policy_steps` steps and,
+    if > 0, `budget_minutes` of wall clock) and evaluated on the same test seeds. The table
+    is rewritten to `results_dir` after every row, so it lands as it fills."""
+    spec = table_spec(table)
+    if isinstance(scale, str):
+        if scale not in SCALES:
+            raise unknown("scale", scale, SCALES)
+        scale = SCALES[scale]
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InvalidInputError(f"workers must be an integer >= 1, got {workers!r}")
+    if not (math.isfinite(budget_minutes) and budget_minutes >= 0):
+        raise InvalidInputError(f"budget_minutes must be >= 0 (0: none), got {budget_minutes!r}")
+    root = Path(out)
+    if root.exists() and not root.is_dir():
+        raise InvalidInputError(f"--out {root} exists and is not a directory")
+    check_scale(root, scale)
+    t0 = time.perf_counter()
+    log(f"reproduce {table}: scale {scale.name!r} into {root}, {len(spec.rows)} rows")
+    st = Stages(log, TABLE_STAGES)
+    stage_data(root, scale, workers, progress, st)
+    needs_detector = any(r.evaluation.perception == "detector" for r in spec.rows)
+    detector = stage_detector(root, scale, workers, st) if needs_detector else None
+    dirs = [root / "data" / "train"], [root / "data" / "val"]
+    digest = runs.data_digest([*dirs[0], *dirs[1]])
+    results = _skeleton(spec, scale, budget_minutes)
+    status: dict[str, str] = {}
+    paths = write_table(results, results_dir)  # every row pending
+    with st.run("rows", f"{len(spec.rows)} rows"):
+        for i, row in enumerate(spec.rows):
+            tspec = _row_run(row, scale, budget_minutes)
+            key = tspec.key(digest)
+            run = root / "runs" / key
+            tag = f"  {table} [{i + 1}/{len(spec.rows)}] {row.label}"
+            cached = runs.trained(run) is not None
+            log(f"{tag}: {'trained already' if cached else 'training'} (run {key})")
+            done = runs.train_run(run, tspec, digest, *dirs, log)
+            metrics, was = runs.evaluate_run(
+                run, row.evaluation, scale.eval_episodes, detector, workers, progress
+            )
+            status[row.key] = (
+                "cached" if cached and was else "trained" if not cached else "evaluated"
+            )
+            entry = results["rows"][i]
+            entry.update(
+                status="done",
+                run=key,
+                train=done,
+                n=metrics["n"],
+                values=row_values(metrics),
+            )
+            log(f"{tag}: seq {metrics['seq']['rate']:.2f} (n {metrics['n']}, {status[row.key]})")
+            paths = write_table(results, results_dir)
+    text = paths["md"].read_text()
+    log(f"reproduce {table}: finished in {wall(time.perf_counter() - t0)}; {paths['md']}:\n")
+    log(text)
+    return TableResult(results, text, paths, status)

@@ -1,0 +1,289 @@
+"""`reproduce tableN` at a tiny fake scale: rows cached by the hash of their config and data,
+finished rows skipped, a killed table continued; the budget; the paper's figures; the CLI."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import langpolicy.evaluate.evaluate as evaluate_module
+import langpolicy.train as train_module
+from langpolicy.cli import build_parser, main
+from langpolicy.policy.config import PolicyConfig
+from langpolicy.policy.variants import VARIANTS
+from langpolicy.reproduce import runs, tables
+from langpolicy.reproduce.paper import PAPER_FIGURES
+from langpolicy.reproduce.rows import TABLES, Row, check_tables
+from langpolicy.reproduce.scale import ReproduceScale
+
+from .fakes import metrics
+
+TINY = ReproduceScale(
+    name="tiny",
+    episodes=4,
+    val_episodes=2,
+    detector_scenes=1,
+    detector_steps=1,
+    policy_steps=2,
+    eval_episodes=3,
+    conditions=("normal",),
+    policy=PolicyConfig(encoder="trainable", trajectory_points=2),
+)
+
+
+def _samples(split: str) -> list[dict[str, Any]]:
+    rng = np.random.default_rng(0 if split == "train" else 1)
+    out = []
+    for e in range(TINY.episodes if split == "train" else TINY.val_episodes):
+        for sub in ("pick", "pour"):
+            t = int(rng.integers(8, 13))
+            states = np.zeros((t, 7), dtype=np.float32)
+            states[:, :6] = np.sin(np.linspace(0, 1, t)[:, None] * (1 + rng.random(6)))
+            features = np.zeros((6, 5), dtype=np.float32)
+            features[:3] = rng.random((3, 5))
+            out.append(
+                {
+                    "states": states,
+                    "sentence": "pick up the red cup" if sub == "pick" else "pour it all",
+                    "F": features,
+                    "candidate_mask": np.array([True] * 3 + [False] * 3),
+                    "attention_label": e % 3,
+                    "seed": (0 if split == "train" else 900_000) + e,
+                    "subtask": sub,
+                }
+            )
+    return out
+
+
+class Fakes:
+    """Data, detector and evaluation stand-ins; counts what was trained and evaluated."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+        self.digest = "data-1"
+        self.trained: list[str] = []
+        self.evaluated: list[tuple[str, str]] = []
+        self.fail_at: int | None = None
+        detector = tmp_path / "detector.safetensors"
+        detector.write_bytes(b"a detector")
+        monkeypatch.setattr(tables, "stage_data", lambda *a: None)
+        monkeypatch.setattr(tables, "stage_detector", lambda *a: detector)
+        monkeypatch.setattr(runs, "data_digest", lambda roots: self.digest)
+        monkeypatch.setattr(train_module, "load_samples", lambda dirs, split, c: _samples(split))
+        monkeypatch.setattr(evaluate_module, "evaluate_seeds", self.evaluate)
+        original = train_module.Trainer.__init__
+
+        def counting_init(trainer: Any, cfg: Any, *a: Any, **kw: Any) -> None:
+            self.trained.append(cfg.policy.variant)
+            original(trainer, cfg, *a, **kw)
+
+        monkeypatch.setattr(train_module.Trainer, "__init__", counting_init)
+
+    def evaluate(self, model: Path, start: int, episodes: int, **kw: Any) -> dict[str, Any]:
+        if self.fail_at is not None and len(self.evaluated) == self.fail_at:
+            raise KeyboardInterrupt  # the run is killed here
+        self.evaluated.append((Path(model).parents[1].name, kw["mode"]))
+        m = metrics(episodes, seq_share=0.5, seed=len(self.evaluated))
+        m["config"] = {"mode": kw["mode"], "perception": kw["perception"]}
+        return {"metrics": m, "episodes": []}
+
+
+@pytest.fixture
+def fakes(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Fakes:
+    return Fakes(monkeypatch, tmp_path)
+
+
+def _run(table: str, tmp_path: Path, **kw: Any) -> tables.TableResult:
+    return tables.reproduce_table(
+        table,
+        tmp_path / "out",
+        TINY,
+        results_dir=tmp_path / "results",
+        workers=1,
+        progress=False,
+        log=lambda _: None,
+        **kw,
+    )
+
+
+def test_table3_trains_ours_once_and_evaluates_each_condition(fakes: Fakes, tmp_path: Path) -> None:
+    result = _run("table3", tmp_path)
+    assert fakes.trained == ["ours"]
+    assert len(fakes.evaluated) == 3 and len({run for run, _ in fakes.evaluated}) == 1
+    assert result.rows == {
+        "normal": "trained",
+        "illumination": "evaluated",
+        "heldout_words": "evaluated",
+    }
+    saved = json.loads((tmp_path / "results" / "table3.json").read_text())
+    assert [r["status"] for r in saved["rows"]] == ["done"] * 3
+    assert saved["rows"][1]["paper"]["Seq"] == 0.62 and saved["rows"][1]["n"] == 3
+    run = tmp_path / "out" / "runs" / saved["rows"][0]["run"]
+    assert json.loads((run / "spec.json").read_text())["data"] == "data-1"
+    assert (run / "eval" / "cl-illumination-detector" / "metrics.json").is_file()
+    md = (tmp_path / "results" / "table3.md").read_text()
+    assert md == result.markdown and "Language (held-out words)" in md
+    assert (tmp_path / "results" / "table3.png").is_file()
+
+
+def test_a_second_call_redoes_nothing(fakes: Fakes, tmp_path: Path) -> None:
+    _run("table3", tmp_path)
+    before = (len(fakes.trained), len(fakes.evaluated))
+    again = _run("table3", tmp_path)
+    assert (len(fakes.trained), len(fakes.evaluated)) == before
+    assert set(again.rows.values()) == {"cached"}
+
+
+def test_rows_that_train_the_same_model_share_its_run_across_tables(
+    fakes: Fakes, tmp_path: Path
+) -> None:
+    _run("table3", tmp_path)
+    _run("table1", tmp_path)
+    assert fakes.trained == ["ours", "full-rnn", "pay-attention"]  # ours: table3's run
+    modes = [m for _, m in fakes.evaluated[3:]]
+    assert modes == ["gt", "cl", "gt", "cl", "gt"]  # ours CL normal was evaluated already
+    assert len(list((tmp_path / "out" / "runs").iterdir())) == 3
+
+
+def test_a_killed_table_continues_where_it_stopped(fakes: Fakes, tmp_path: Path) -> None:
+    fakes.fail_at = 3  # killed while evaluating the 4th row
+    with pytest.raises(KeyboardInterrupt):
+        _run("table1", tmp_path)
+    saved = json.loads((tmp_path / "results" / "table1.json").read_text())
+    assert [r["status"] for r in saved["rows"]] == ["done"] * 3 + ["pending"] * 3
+    trained_before = list(fakes.trained)
+    fakes.fail_at = None
+    result = _run("table1", tmp_path)
+    assert fakes.trained == [*trained_before, "ours"]  # pay-attention's run was finished
+    assert list(result.rows.values()) == [
+        "cached", "cached", "cached", "evaluated", "trained", "evaluated",
+    ]  # fmt: skip
+
+
+def test_other_data_or_another_budget_is_another_run(fakes: Fakes, tmp_path: Path) -> None:
+    _run("table3", tmp_path)
+    fakes.digest = "data-2"
+    _run("table3", tmp_path, budget_minutes=5.0)
+    assert fakes.trained == ["ours", "ours"]
+    keys = {p.name for p in (tmp_path / "out" / "runs").iterdir()}
+    assert len(keys) == 2
+    spec = runs.TrainSpec(PolicyConfig(), 10)
+    assert spec.key("a") == spec.key("a") != spec.key("b")
+    assert spec.key("a") != replace(spec, budget_minutes=1.0).key("a")
+    assert spec.key("a") != replace(spec, episodes=3).key("a")
+    assert spec.key("a") != replace(spec, policy=PolicyConfig(variant="ff-step")).key("a")
+
+
+def test_a_dataset_size_row_trains_on_the_first_episodes(fakes: Fakes, tmp_path: Path) -> None:
+    row = Row("data-20000", "Dataset size 20,000", samples=20_000)
+    assert row.episodes(TINY) == 2 and row.episodes(replace(TINY, episodes=20_000)) == 10_000
+    assert Row("ours", "Our model").episodes(TINY) is None
+    spec = runs.TrainSpec(row.policy_config(TINY.policy or PolicyConfig()), 2, row.episodes(TINY))
+    done = runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None)
+    assert done["episodes"] == 2 and done["samples"] == 4 and done["stopped_by"] == "steps"
+    assert done["step"] == 2
+
+
+def test_the_wall_clock_budget_stops_a_run_and_counts_over_sessions(
+    fakes: Fakes, tmp_path: Path
+) -> None:
+    spec = runs.TrainSpec(TINY.policy or PolicyConfig(), 50, None, budget_minutes=1e-9)
+    done = runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None)
+    assert done["stopped_by"] == "budget" and 1 <= done["step"] < 50
+    assert runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None) == done
+    used = json.loads((tmp_path / "run" / "budget.json").read_text())["used_s"]
+    assert used > 0 and used == pytest.approx(done["used_s"], abs=0.1)
+
+
+def test_an_interrupted_run_resumes_from_its_last_checkpoint(
+    fakes: Fakes, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    spec = runs.TrainSpec(TINY.policy or PolicyConfig(), 4)
+    trainer = train_module.Trainer(
+        spec.train_config(), _samples("train"), None, tmp_path / "run" / "train", log=print
+    )
+    trainer.run(until=1)  # killed after one step: "last" holds step 1
+    resumed: list[int] = []
+    original = train_module.Trainer.resume
+
+    def recording_resume(self: Any) -> None:
+        original(self)
+        resumed.append(self.step)
+
+    monkeypatch.setattr(train_module.Trainer, "resume", recording_resume)
+    done = runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None)
+    assert resumed == [1] and done["step"] == 4
+
+
+def test_the_tables_cover_every_variant_and_the_papers_rows() -> None:
+    check_tables()
+    used = {r.variant for t in TABLES.values() for r in t.rows}
+    assert used == set(VARIANTS)
+    assert [r.evaluation.mode for r in TABLES["table1"].rows] == ["gt", "cl"] * 3
+    conditions = [r.evaluation.condition for r in TABLES["table3"].rows]
+    assert conditions == ["normal", "illumination", "heldout_words"]
+    for name, table in TABLES.items():
+        for r in table.rows:
+            assert (r.key in PAPER_FIGURES[name]) == r.paper, (name, r.key)
+            if r.paper:
+                assert set(PAPER_FIGURES[name][r.key]) == set(table.columns)
+
+
+def _tex_rows(tex: str, label: str) -> list[list[float]]:
+    body = tex[: tex.index(f"\\label{{{label}}}")]
+    body = body[body.rindex("\\begin{tabular") :]
+    rows = []
+    for line in body.split("\\\\"):
+        cells = [c.strip() for c in line.split("&")]
+        numbers = [re.sub(r"\\textbf\{([^}]*)\}", r"\1", c) for c in cells]
+        values = [float(c) for c in numbers if re.fullmatch(r"[0-9]+\.[0-9]+", c)]
+        if len(values) >= 6:
+            rows.append(values)
+    return rows
+
+
+def test_the_papers_figures_are_the_ones_in_its_latex_source() -> None:
+    paper = sorted(Path("/work/shared/paper").glob("*.tex"))
+    if not paper:
+        pytest.skip("the paper's source is not on this machine")
+    tex = paper[0].read_text()
+    for name, label in (("table1", "tab:baselines"), ("table2", "tab:results")):
+        figures = PAPER_FIGURES[name]
+        keys = [r.key for r in TABLES[name].rows if r.paper]
+        ours = [[figures[k][c] for c in TABLES[name].columns] for k in keys]
+        assert _tex_rows(tex, label) == ours, name
+    generalization = _tex_rows(tex, "tab:generalization")
+    t3 = [[PAPER_FIGURES["table3"][k][c] for c in TABLES["table3"].columns] for k in
+          ("illumination", "heldout_words", "normal")]  # fmt: skip
+    assert generalization == t3
+
+
+def test_the_cli_takes_a_table_a_budget_and_a_results_directory(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = build_parser().parse_args(["reproduce", "table2", "--scale", "paper", "--out", "d"])
+    assert (args.table, args.budget_minutes, args.results) == ("table2", 0.0, "docs/results")
+    seen: dict[str, Any] = {}
+    monkeypatch.setattr(tables, "reproduce_table", lambda *a, **kw: seen.update(a=a, kw=kw))
+    argv = ["reproduce", "table1", "--scale", "small", "--out", str(tmp_path / "o")]
+    assert main([*argv, "--budget-minutes", "90", "--results", str(tmp_path / "r")]) == 0
+    assert seen["a"] == ("table1", str(tmp_path / "o"), "small")
+    assert seen["kw"]["budget_minutes"] == 90.0 and seen["kw"]["results_dir"] == str(tmp_path / "r")
+    with pytest.raises(SystemExit):
+        main([*argv, "--budget-minutes", "-1"])
+    assert "minutes >= 0" in capsys.readouterr().err
+    assert main(["reproduce", "--scale", "small", "--out", "o", "--budget-minutes", "5"]) == 2
+    assert "--budget-minutes applies to table1|table2|table3" in capsys.readouterr().err
+
+
+def test_an_unknown_table_or_a_bad_budget_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="unknown table 'table9'"):
+        tables.reproduce_table("table9", tmp_path, TINY)
+    with pytest.raises(ValueError, match="budget_minutes"):
+        tables.reproduce_table("table1", tmp_path, TINY, budget_minutes=-1.0)
+    assert not any(tmp_path.iterdir())
