@@ -68,7 +68,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
         seed = int(np.random.default_rng().integers(1_000_000, 2_000_000))  # an unseen scene
     pick, pour = generated_texts(sample_scene(seed))
     print(f'scene {seed}: "{pick}", then "{pour}"')
-    report = run_command(_model(args.model), pick, pour, seed, args.out)
+    report = run_command(
+        _model(args.model),
+        pick,
+        pour,
+        seed,
+        args.out,
+        perception=args.perception,
+        detector=args.detector,
+    )
     for line in report.lines:
         print(line)
     print(f"wrote {', '.join(report.summary['files'].values())}")
@@ -79,7 +87,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     from langpolicy.evaluate.command import run_command
 
     report = run_command(
-        _model(args.model), args.text, args.then, args.seed, args.out, video=not args.no_video
+        _model(args.model),
+        args.text,
+        args.then,
+        args.seed,
+        args.out,
+        video=not args.no_video,
+        perception=args.perception,
+        detector=args.detector,
     )
     for line in report.lines:
         print(line)
@@ -306,6 +321,16 @@ def _minutes(text: str) -> float:
     return value
 
 
+def _perception_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--perception",
+        choices=("detector", "oracle"),
+        default="detector",
+        help="candidates from the detector (default) or the simulator's ground truth",
+    )
+    p.add_argument("--detector", default=None, metavar="PATH", help="default: the shipped one")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="langpolicy",
@@ -327,6 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
     p.add_argument("--out", default="langpolicy-demo", metavar="DIR")
+    _perception_args(p)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("run", help="give the robot a sentence and watch what it does and why")
@@ -336,6 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
     p.add_argument("--no-video", action="store_true")
+    _perception_args(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("policy", help="train the language-conditioned policy")

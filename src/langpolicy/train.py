@@ -101,7 +101,7 @@ def collate(samples: Sequence[Sample], words: WordTable) -> dict[str, torch.Tens
         states[i, : len(x)] = x
         states[i, len(x) :] = x[-1]  # edge padding keeps the smoothing and targets sane
     ids, wmask = words.ids([s["sentence"] for s in samples])
-    return {
+    batch = {
         K.WORD_IDS: ids,
         K.WORD_MASK: wmask,
         K.FEATURES: torch.as_tensor(np.stack([s["F"] for s in samples]), dtype=torch.float32),
@@ -111,6 +111,14 @@ def collate(samples: Sequence[Sample], words: WordTable) -> dict[str, torch.Tens
         K.MASK: torch.arange(t_max).unsqueeze(0) < lengths.unsqueeze(1),
         K.LENGTH: lengths,
     }
+    if all("commands" in s for s in samples):
+        commands = torch.zeros(b, t_max, 7)
+        for i, s in enumerate(samples):
+            x = torch.as_tensor(np.asarray(s["commands"]), dtype=torch.float32)
+            commands[i, : len(x)] = x
+            commands[i, len(x) :] = x[-1]
+        batch[K.COMMANDS] = commands
+    return batch
 
 
 def training_vocabulary(sentences: Sequence[str]) -> list[str]:

@@ -10,8 +10,8 @@ from typing import Any, Final
 import numpy as np
 
 from langpolicy.errors import InvalidInputError
+from langpolicy.evaluate.perception import make_perception
 from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, RunnerConfig, run_episode
-from langpolicy.perception.oracle import OraclePerception
 from langpolicy.policy.checkpoint import extra_info, load_policy
 from langpolicy.sim.scene import sample_scene
 from langpolicy.sim.seeds import stream
@@ -45,8 +45,12 @@ def run_command(
     out: str | Path,
     *,
     video: bool = True,
+    perception: str = "detector",
+    detector: str | Path | None = None,
 ) -> RunReport:
-    """Build the seed's scene, run the policy on the sentences, write film, plots, JSON."""
+    """Build the seed's scene, run the policy on the sentences, write film, plots, JSON.
+
+    `perception` "detector" (the shipped one unless `detector` is given) or "oracle"."""
     if not pick_text.strip():
         raise InvalidInputError("the pick sentence is empty; say which cup to pick up")
     policy = load_policy(model)
@@ -60,7 +64,7 @@ def run_command(
     outcome = run_episode(
         policy,
         scene,
-        OraclePerception(stream(seed, STREAM_EVAL_ORDER)),
+        make_perception(perception, stream(seed, STREAM_EVAL_ORDER), detector),
         pick_text=pick_text,
         pour_text=pour_text,
         cfg=cfg,
@@ -91,6 +95,7 @@ def run_command(
         "pick_text": pick_text,
         "pour_text": outcome.pour.text if outcome.pour else pour_text,
         "intended_by_seed": {"cup": scene.task.cup, "bowl": scene.task.bowl},
+        "perception": perception,
         "attended": attended,
         "episode": outcome.to_json(),
         "files": files,

@@ -27,7 +27,10 @@ def check_images(images: np.ndarray) -> np.ndarray:
 
 def to_input(images: np.ndarray, size: tuple[int, int]) -> torch.Tensor:
     """Camera images (B, 320, 569, 3) uint8 -> (B, 3, h, w) float in [0, 1], area-resized."""
-    x = torch.from_numpy(np.ascontiguousarray(check_images(images))).permute(0, 3, 1, 2)
+    batch = check_images(images)
+    if not batch.flags.writeable:  # e.g. decoded PNGs; torch wants writable memory
+        batch = batch.copy()
+    x = torch.from_numpy(np.ascontiguousarray(batch)).permute(0, 3, 1, 2)
     x = x.float().div_(255.0)
     if tuple(x.shape[-2:]) != size:
         x = F.interpolate(x, size=size, mode="area")

@@ -10,6 +10,7 @@ FEATURES: Final[str] = "features"  # (B, C, 5) float: [class, x0, y0, x1, y1] pe
 CANDIDATE_MASK: Final[str] = "candidate_mask"  # (B, C) bool, False = empty slot
 ATTENTION_LABEL: Final[str] = "attention_label"  # (B,) long, the target's slot (-1: none)
 STATES: Final[str] = "states"  # (B, T, 7) float, raw units, padded with the last state
+COMMANDS: Final[str] = "commands"  # (B, T, 7) float: the expert's command after each state
 MASK: Final[str] = "mask"  # (B, T) bool, True on real steps
 LENGTH: Final[str] = "length"  # (B,) long, T per sample
 

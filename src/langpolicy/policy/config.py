@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Final
 
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy.losses import LossWeights
 
 CLASS_ENCODINGS = ("index", "onehot")
+TARGETS: Final[tuple[str, ...]] = ("states", "commands")
 N_CLASSES = 23
 DEFAULT_VARIANT = "ours"
 
@@ -35,6 +36,12 @@ class PolicyConfig:
     (the paper's whole-trajectory loss); 0 keeps only the next-step term."""
     gripper_smoothing: int = 9
     """Window (steps) of the moving average that smooths the binary gripper target."""
+    target: str = "states"
+    """What the trajectory H(phi) w is fitted to: "states" (the demonstration's recorded
+    configurations r_{t+1}, as the paper) or "commands" (the expert's joint targets; the
+    command sent after r_t sits at phi_{t+1}). Our servos lag their targets: a policy that
+    commands the next recorded state falls behind its own plan in closed loop, while one
+    fitted to the commands sends what moved the expert's arm."""
     loss: LossWeights = field(default_factory=LossWeights)
     variant: str = DEFAULT_VARIANT
     """Which model this config builds: a name of langpolicy.policy.variants.VARIANTS ("ours":
@@ -54,6 +61,8 @@ class PolicyConfig:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.trajectory_points < 0:
             raise InvalidInputError(f"trajectory_points must be >= 0, got {self.trajectory_points}")
+        if self.target not in TARGETS:
+            raise InvalidInputError(f"target must be one of {TARGETS}, got {self.target!r}")
         if self.class_encoding not in CLASS_ENCODINGS:
             raise InvalidInputError(
                 f"class_encoding must be one of {CLASS_ENCODINGS}, got {self.class_encoding!r}"

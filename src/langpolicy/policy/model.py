@@ -91,14 +91,20 @@ class LanguagePolicy(PolicyModule):
             batch[K.CANDIDATE_MASK],
         )
         r = self.normalizer(smooth_gripper(batch[K.STATES], cfg.gripper_smoothing))  # (B,T,D)
+        y = r  # the trajectory the primitives fit, indexed like r: y_t sits at phi_t
+        if cfg.target == "commands":
+            if K.COMMANDS not in batch:
+                raise InvalidInputError("target 'commands' needs the batch key 'commands'")
+            c = self.normalizer(smooth_gripper(batch[K.COMMANDS], cfg.gripper_smoothing))
+            y = torch.cat([r[:, :1], c[:, :-1]], dim=1)  # y_{t+1} = command sent after r_t
         mask = batch[K.MASK]  # (B, T)
         length = batch[K.LENGTH].to(r.dtype)  # (B,)
         nxt, w, phi, delta = self.controller(r, e)
         step_mask = mask[:, 1:]  # a next target exists
-        l_next = masked_mse(nxt[:, :-1], r[:, 1:], step_mask)
+        l_next = masked_mse(nxt[:, :-1], y[:, 1:], step_mask)
         l_traj = l_next
         if cfg.trajectory_points > 0:
-            l_traj = l_next + self._whole_trajectory_loss(r, w, mask, batch[K.LENGTH])
+            l_traj = l_next + self._whole_trajectory_loss(y, w, mask, batch[K.LENGTH])
         t = torch.arange(r.shape[1], device=r.device, dtype=r.dtype)
         phi_star = t.unsqueeze(0) / (length - 1).clamp(min=1).unsqueeze(1)  # (B, T)
         l_phi = masked_mse(phi, phi_star.clamp(max=1.0), mask)
