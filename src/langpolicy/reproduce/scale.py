@@ -104,6 +104,11 @@ class ReproduceScale:
         }
 
 
+SHIPPED_RECIPE: Final[PolicyConfig] = PolicyConfig(
+    controller_hidden=32, class_encoding="onehot", target="commands"
+)
+"""The model settings of the shipped policy (docs/model_card.md)."""
+
 SMALL: Final[ReproduceScale] = ReproduceScale(
     name="small",
     episodes=600,
@@ -113,6 +118,7 @@ SMALL: Final[ReproduceScale] = ReproduceScale(
     policy_steps=3000,
     eval_episodes=50,
     conditions=("normal",),
+    policy=SHIPPED_RECIPE,
 )
 """The whole pipeline in about an hour on 2 cores (normal condition only)."""
 PAPER: Final[ReproduceScale] = ReproduceScale(
@@ -123,6 +129,7 @@ PAPER: Final[ReproduceScale] = ReproduceScale(
     detector_steps=3500,
     policy_steps=20_000,
     eval_episodes=200,
+    policy=SHIPPED_RECIPE,
 )
 """The paper's Table 1: every condition, 200 episodes each."""
 SCALES: Final[dict[str, ReproduceScale]] = {s.name: s for s in (SMALL, PAPER)}
