@@ -1,0 +1,199 @@
+"""The `detector`, `detect` and `reproduce` subcommands: wiring only, like langpolicy.cli."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+
+# langpolicy.cli imports this module while it loads, so its argument types are looked up
+# when called.
+def _seed(text: str) -> int:
+    from langpolicy.cli import _seed as seed
+
+    return seed(text)
+
+
+def _positive_int(text: str) -> int:
+    from langpolicy.cli import _positive_int as positive
+
+    return positive(text)
+
+
+def cmd_detector_images(args: argparse.Namespace) -> int:
+    """Render (or resume) a detector image set."""
+    from langpolicy.perception.images import ImageSetConfig, render_image_set
+
+    cfg = ImageSetConfig(scenes=args.scenes, start=args.start)
+    n = render_image_set(args.out, cfg, args.workers)
+    print(f"image set {args.out}: {n} images from {cfg.scenes} scenes (seeds {cfg.start}..)")
+    return 0
+
+
+def cmd_detector_train(args: argparse.Namespace) -> int:
+    """Train the detector from scratch (rendering its images first when not given)."""
+    from langpolicy.perception.train import DetectorTrainConfig, train_detector
+
+    cfg = DetectorTrainConfig().with_overrides(args.set or [])
+    trainer = train_detector(
+        args.out,
+        cfg,
+        images=args.images,
+        val_images=args.val_images,
+        resume=args.resume,
+        workers=args.workers,
+    )
+    print(
+        f"detector {args.out}: step {trainer.step}, {trainer.train_seconds / 60:.1f} min of "
+        f"training, best validation detection rate {trainer.best:.3f} -> "
+        f"{Path(args.out) / 'best.safetensors'}"
+    )
+    return 0
+
+
+def cmd_detector_label(args: argparse.Namespace) -> int:
+    """Write the detector's candidates for every sub-task image of dataset directories."""
+    from langpolicy.perception.relabel import label_dataset
+
+    for d in args.data:
+        path, stats = label_dataset(d, args.model)
+        print(
+            f"{path}: {int(stats['images'])} images, target matched in "
+            f"{stats['target_matched']:.4f}, every candidate matched in {stats['all_matched']:.4f}"
+        )
+    return 0
+
+
+def cmd_detect(args: argparse.Namespace) -> int:
+    """Detect the objects in an image; print them as JSON, best first."""
+    import numpy as np
+    from PIL import Image, UnidentifiedImageError
+
+    from langpolicy.errors import InvalidInputError
+    from langpolicy.perception.detector import load_detector
+
+    path = Path(args.image)
+    if not path.is_file():
+        raise InvalidInputError(f"image not found: {path}")
+    try:
+        image = np.asarray(Image.open(path).convert("RGB"))
+    except (UnidentifiedImageError, OSError) as err:
+        raise InvalidInputError(f"{path} is not a readable image ({err})") from err
+    detections = load_detector(args.model).detect(image)
+    print(json.dumps([d.to_json() for d in detections], indent=2))
+    if args.annotated:
+        from langpolicy.viz.detections import draw_detections
+
+        out = Path(args.annotated)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        draw_detections(image, detections).save(out)
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Run (or continue) the whole pipeline and write DIR/table.md; or, given table1|2|3,
+    train and evaluate that table's rows and write RESULTS/tableN.md."""
+    if args.table is None:
+        from langpolicy.errors import InvalidInputError
+        from langpolicy.reproduce import reproduce
+
+        if args.budget_minutes:
+            raise InvalidInputError("--budget-minutes applies to table1|table2|table3 only")
+        reproduce(args.out, args.scale, workers=args.workers, progress=not args.no_progress)
+        return 0
+    from langpolicy.reproduce.tables import reproduce_table
+
+    reproduce_table(
+        args.table,
+        args.out,
+        args.scale,
+        budget_minutes=args.budget_minutes,
+        results_dir=args.results,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
+    return 0
+
+
+def _minutes(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number of minutes >= 0, got {text!r}")
+    return value
+
+
+def add_pipeline_parsers(sub: Any) -> None:
+    """Add the detector, detect and reproduce subcommands to the `langpolicy` parser."""
+    p = sub.add_parser("detector", help="render images for and train the object detector")
+    dsub = p.add_subparsers(dest="detector_command", required=True)
+    q = dsub.add_parser("images", help="render (or resume) a detector image set")
+    q.add_argument("--out", required=True, metavar="DIR")
+    q.add_argument("--scenes", type=_positive_int, default=6000, metavar="N")
+    q.add_argument("--start", type=_seed, default=300_000, metavar="S", help="first scene seed")
+    q.add_argument("--workers", type=_positive_int, default=2, metavar="K")
+    q.set_defaults(func=cmd_detector_images)
+    q = dsub.add_parser("train", help="train the detector from scratch (resumable)")
+    q.add_argument("--out", required=True, metavar="RUN")
+    q.add_argument("--images", default=None, metavar="DIR", help="default: render RUN/images")
+    q.add_argument(
+        "--val-images", default=None, metavar="DIR", help="default: render RUN/val-images"
+    )
+    q.add_argument("--workers", type=_positive_int, default=2, metavar="K", help="for rendering")
+    q.add_argument(
+        "--set", nargs="*", metavar="KEY=VALUE", help="config overrides, e.g. steps=2000 lr=1e-3"
+    )
+    q.add_argument("--resume", action="store_true", help="continue RUN/last exactly")
+    q.set_defaults(func=cmd_detector_train)
+    q = dsub.add_parser(
+        "label", help="the detector's candidates for a dataset's images (for policy training)"
+    )
+    q.add_argument("--data", nargs="+", required=True, metavar="DIR")
+    q.add_argument("--model", default=None, metavar="PATH", help="default: the shipped detector")
+    q.set_defaults(func=cmd_detector_label)
+
+    p = sub.add_parser("detect", help="detect the objects in an image (JSON, best first)")
+    p.add_argument("image", metavar="IMAGE.png", help="a 569x320 camera image")
+    p.add_argument("--model", default=None, metavar="PATH", help="default: the shipped detector")
+    p.add_argument("--annotated", default=None, metavar="OUT.png", help="write the boxes drawn")
+    p.set_defaults(func=cmd_detect)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="the whole pipeline (generate, train detector, train policy, evaluate) and the "
+        "table, or one of the paper's tables (baselines, ablations, generalization); resumable",
+    )
+    p.add_argument(
+        "table",
+        nargs="?",
+        choices=("table1", "table2", "table3"),
+        help="table1: baselines (GT and CL); table2: ablations and dataset sizes; table3: "
+        "held-out lighting and words (default: the pipeline's own table)",
+    )
+    p.add_argument(
+        "--scale",
+        required=True,
+        choices=("small", "paper"),
+        help="small: ~1 h on 2 cores, normal condition only; paper: Table 1, every condition",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="runs, data and detector")
+    p.add_argument(
+        "--budget-minutes",
+        type=_minutes,
+        default=0.0,
+        metavar="M",
+        help="tables: wall-clock training budget per row, on top of the scale's steps (0: none)",
+    )
+    p.add_argument(
+        "--results",
+        default="docs/results",
+        metavar="DIR",
+        help="tables: where tableN.md, .json and .png go (default: docs/results)",
+    )
+    p.add_argument("--workers", type=_positive_int, default=2, metavar="K", help="processes")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_reproduce)
