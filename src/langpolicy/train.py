@@ -15,6 +15,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from langpolicy.errors import InvalidInputError
+from langpolicy.overrides import coerce_override, split_override
 from langpolicy.policy import batch as K
 from langpolicy.policy.checkpoint import load_policy, load_state, save_policy
 from langpolicy.policy.config import PolicyConfig
@@ -61,9 +62,7 @@ class TrainConfig:
         """Apply `key=value` overrides; `policy.key=value` reaches the model config."""
         cfg = self
         for pair in pairs:
-            if "=" not in pair:
-                raise InvalidInputError(f"override must look like key=value, got {pair!r}")
-            key, raw = pair.split("=", 1)
+            key, raw = split_override(pair)
             target = cfg.policy if key.startswith("policy.") else cfg
             name = key.removeprefix("policy.")
             valid = {f.name: f for f in fields(target)}
@@ -72,14 +71,7 @@ class TrainConfig:
                     f"unknown setting {key!r}; valid: {', '.join(sorted(valid))} "
                     f"(model settings take the prefix policy.)"
                 )
-            current = getattr(target, name)
-            value: Any = raw
-            if isinstance(current, bool):
-                value = raw.lower() in ("1", "true", "yes")
-            elif isinstance(current, int):
-                value = int(raw)
-            elif isinstance(current, float):
-                value = float(raw)
+            value = coerce_override(key, getattr(target, name), raw)
             if target is cfg.policy:
                 cfg = replace(cfg, policy=replace(cfg.policy, **{name: value}))
             else:

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from langpolicy.errors import InvalidInputError
+from langpolicy.overrides import coerce_override, split_override
 from langpolicy.perception.detector import Detector, load_detector, save_detector
 from langpolicy.perception.images import ImageSet
 from langpolicy.perception.network import DetectorNet, NetworkConfig
@@ -57,22 +58,12 @@ class DetectorTrainConfig:
         cfg = self
         valid = {f.name: f for f in fields(self) if f.name != "network"}
         for pair in pairs:
-            key, sep, raw = pair.partition("=")
-            if not sep:
-                raise InvalidInputError(f"override must look like key=value, got {pair!r}")
+            key, raw = split_override(pair)
             if key not in valid:
                 raise InvalidInputError(
                     f"unknown setting {key!r}; valid: {', '.join(sorted(valid))}"
                 )
-            current = getattr(cfg, key)
-            value: Any = raw
-            if isinstance(current, bool):
-                value = raw.lower() in ("1", "true", "yes")
-            elif isinstance(current, int):
-                value = int(raw)
-            elif isinstance(current, float):
-                value = float(raw)
-            cfg = replace(cfg, **{key: value})
+            cfg = replace(cfg, **{key: coerce_override(key, getattr(cfg, key), raw)})
         return cfg
 
     def to_dict(self) -> dict[str, Any]:
