@@ -8,15 +8,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from langpolicy.cli_args import positive_int, seed_arg
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.errors import LangPolicyError
-
-
-def _seed(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"seed must be an integer, got {text!r}") from None
 
 
 def cmd_scene(args: argparse.Namespace) -> int:
@@ -157,16 +151,6 @@ def _shard_arg(text: str) -> object:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
-
-
 def cmd_generate(args: argparse.Namespace) -> int:
     """Generate (or resume) a dataset of expert demonstrations."""
     from langpolicy.data.generate import GenerateConfig, ShardSpec, generate
@@ -235,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("scene", help="print a seed's scene as JSON (and render it)")
-    p.add_argument("--seed", type=_seed, required=True, help="scene seed (integer)")
+    p.add_argument("--seed", type=seed_arg, required=True, help="scene seed (integer)")
     p.add_argument("--image", metavar="PATH", help="write the 569x320 RGB render as PNG")
     p.add_argument(
         "--illumination", action="store_true", help="render under the held-out lighting range"
@@ -244,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="the main job: the shipped policy on a random new scene")
     p.add_argument(
-        "--seed", type=_seed, default=None, help="scene seed (default: a random test seed)"
+        "--seed", type=seed_arg, default=None, help="scene seed (default: a random test seed)"
     )
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
     p.add_argument("--out", default="langpolicy-demo", metavar="DIR")
@@ -254,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="give the robot a sentence and watch what it does and why")
     p.add_argument("text", help='the pick command, e.g. "pick up the green cup"')
     p.add_argument("--then", default=None, help="the pour command (default: generated)")
-    p.add_argument("--seed", type=_seed, required=True, help="scene seed")
+    p.add_argument("--seed", type=seed_arg, required=True, help="scene seed")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
     p.add_argument("--no-video", action="store_true")
@@ -286,10 +270,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="closed-loop evaluation on test scenes")
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
-    p.add_argument("--episodes", type=_positive_int, default=100, metavar="N")
-    p.add_argument("--seed", type=_seed, default=1_000_000, metavar="S")
+    p.add_argument("--episodes", type=positive_int, default=100, metavar="N")
+    p.add_argument("--seed", type=seed_arg, default=1_000_000, metavar="S")
     p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--workers", type=_positive_int, default=2, metavar="K")
+    p.add_argument("--workers", type=positive_int, default=2, metavar="K")
     p.add_argument(
         "--mode",
         choices=("cl", "gt"),
@@ -335,12 +319,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="generate (or resume) a dataset: the first N seeds >= S whose expert succeeds",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="dataset directory")
-    p.add_argument("--episodes", type=_positive_int, required=True, metavar="N")
-    p.add_argument("--workers", type=_positive_int, default=1, metavar="K", help="processes")
-    p.add_argument("--seed", type=_seed, default=0, metavar="S", help="first seed (default 0)")
+    p.add_argument("--episodes", type=positive_int, required=True, metavar="N")
+    p.add_argument("--workers", type=positive_int, default=1, metavar="K", help="processes")
+    p.add_argument("--seed", type=seed_arg, default=0, metavar="S", help="first seed (default 0)")
     p.add_argument("--shard", type=_shard_arg, default=None, metavar="i/n", help="0-based shard")
     p.add_argument(
-        "--chunk-size", type=_positive_int, default=50, metavar="C", help="seeds per file"
+        "--chunk-size", type=positive_int, default=50, metavar="C", help="seeds per file"
     )
     p.add_argument("--allow-test-seeds", action="store_true", help="allow seeds >= 1000000")
     p.add_argument("--heldout-words", action="store_true", help="sentences use held-out words")

@@ -7,19 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-
-# langpolicy.cli imports this module while it loads, so its argument types are looked up
-# when called.
-def _seed(text: str) -> int:
-    from langpolicy.cli import _seed as seed
-
-    return seed(text)
-
-
-def _positive_int(text: str) -> int:
-    from langpolicy.cli import _positive_int as positive
-
-    return positive(text)
+from langpolicy.cli_args import minutes_arg, positive_int, seed_arg
 
 
 def cmd_detector_images(args: argparse.Namespace) -> int:
@@ -117,25 +105,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def _minutes(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a number of minutes >= 0, got {text!r}")
-    return value
-
-
 def add_pipeline_parsers(sub: Any) -> None:
     """Add the detector, detect and reproduce subcommands to the `langpolicy` parser."""
     p = sub.add_parser("detector", help="render images for and train the object detector")
     dsub = p.add_subparsers(dest="detector_command", required=True)
     q = dsub.add_parser("images", help="render (or resume) a detector image set")
     q.add_argument("--out", required=True, metavar="DIR")
-    q.add_argument("--scenes", type=_positive_int, default=6000, metavar="N")
-    q.add_argument("--start", type=_seed, default=300_000, metavar="S", help="first scene seed")
-    q.add_argument("--workers", type=_positive_int, default=2, metavar="K")
+    q.add_argument("--scenes", type=positive_int, default=6000, metavar="N")
+    q.add_argument("--start", type=seed_arg, default=300_000, metavar="S", help="first scene seed")
+    q.add_argument("--workers", type=positive_int, default=2, metavar="K")
     q.set_defaults(func=cmd_detector_images)
     q = dsub.add_parser("train", help="train the detector from scratch (resumable)")
     q.add_argument("--out", required=True, metavar="RUN")
@@ -143,7 +121,7 @@ def add_pipeline_parsers(sub: Any) -> None:
     q.add_argument(
         "--val-images", default=None, metavar="DIR", help="default: render RUN/val-images"
     )
-    q.add_argument("--workers", type=_positive_int, default=2, metavar="K", help="for rendering")
+    q.add_argument("--workers", type=positive_int, default=2, metavar="K", help="for rendering")
     q.add_argument(
         "--set", nargs="*", metavar="KEY=VALUE", help="config overrides, e.g. steps=2000 lr=1e-3"
     )
@@ -183,7 +161,7 @@ def add_pipeline_parsers(sub: Any) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="runs, data and detector")
     p.add_argument(
         "--budget-minutes",
-        type=_minutes,
+        type=minutes_arg,
         default=0.0,
         metavar="M",
         help="tables: wall-clock training budget per row, on top of the scale's steps (0: none)",
@@ -194,6 +172,6 @@ def add_pipeline_parsers(sub: Any) -> None:
         metavar="DIR",
         help="tables: where tableN.md, .json and .png go (default: docs/results)",
     )
-    p.add_argument("--workers", type=_positive_int, default=2, metavar="K", help="processes")
+    p.add_argument("--workers", type=positive_int, default=2, metavar="K", help="processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)

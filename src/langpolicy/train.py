@@ -17,10 +17,11 @@ from torch.utils.data import DataLoader, Dataset
 from langpolicy.errors import InvalidInputError
 from langpolicy.overrides import coerce_override, split_override
 from langpolicy.policy import batch as K
-from langpolicy.policy.checkpoint import load_policy, load_state, save_policy
+from langpolicy.policy.checkpoint import load_policy, save_policy
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.variants import build_policy
+from langpolicy.weights import load_state, save_state
 
 Sample = dict[str, Any]
 """One sub-task sample (langpolicy.data.dataset items): states (T, 7), sentence, F (C, 5),
@@ -186,9 +187,7 @@ class Trainer:
                 "order": self._order,
                 "cursor": torch.tensor(self._cursor),
             }
-            tmp = self.out / "state.pt.tmp"
-            torch.save(state, tmp)
-            tmp.replace(self.out / "state.pt")
+            save_state(self.out / "state.pt", state)
             (self.out / "history.json").write_text(json.dumps(self.history))
 
     def resume(self) -> None:

@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
 import torch
-from safetensors import SafetensorError, safe_open
-from safetensors.torch import load_file, save_file
 
 from langpolicy.data.candidates import CandidateSlots, candidate_slots
 from langpolicy.errors import CheckpointError, InvalidInputError
@@ -19,6 +16,7 @@ from langpolicy.perception.detection import Detection, match_detections
 from langpolicy.perception.network import DetectorNet, NetworkConfig
 from langpolicy.perception.preprocess import to_input
 from langpolicy.perception.targets import DecodeConfig, decode
+from langpolicy.weights import load_weights, read_meta, save_weights
 
 DETECTOR_VERSION: Final[int] = 1
 SHIPPED_DETECTOR: Final[Path] = (
@@ -56,31 +54,17 @@ def save_detector(
     detector: Detector, path: str | Path, extra: dict[str, Any] | None = None
 ) -> None:
     """Write `path` (.safetensors) atomically; the header holds the configs to rebuild it."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
     meta = {
         "detector_version": str(DETECTOR_VERSION),
         "network": json.dumps(detector.config.to_dict()),
         "decode": json.dumps(asdict(detector.decode_config)),
         "extra": json.dumps(extra or {}),
     }
-    tensors = {k: v.detach().contiguous() for k, v in detector.net.state_dict().items()}
-    tmp = p.with_name(p.name + ".tmp")
-    save_file(tensors, str(tmp), metadata=meta)
-    os.replace(tmp, p)
+    save_weights(path, detector.net, meta)
 
 
 def detector_header(path: str | Path) -> dict[str, str]:
-    p = Path(path)
-    if not p.is_file():
-        raise CheckpointError(f"detector checkpoint not found: {p}")
-    if p.stat().st_size == 0:
-        raise CheckpointError(f"{p} is empty, not a detector checkpoint")
-    try:
-        with safe_open(str(p), framework="pt") as fh:
-            return dict(fh.metadata() or {})
-    except (SafetensorError, OSError, ValueError) as err:
-        raise CheckpointError(f"{p} is not a readable detector checkpoint ({err})") from err
+    return read_meta(path, "detector")
 
 
 def load_detector(path: str | Path | None = None) -> Detector:
@@ -99,10 +83,7 @@ def load_detector(path: str | Path | None = None) -> Detector:
     except (KeyError, ValueError, TypeError) as err:
         raise CheckpointError(f"{p}: damaged detector header ({err})") from err
     net = DetectorNet(net_cfg)
-    try:
-        net.load_state_dict(load_file(str(p)))
-    except (SafetensorError, RuntimeError, OSError) as err:
-        raise CheckpointError(f"{p}: detector weights do not load ({err})") from err
+    load_weights(net, p, "detector")
     return Detector(net, dec_cfg)
 
 

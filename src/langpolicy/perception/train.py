@@ -21,7 +21,7 @@ from langpolicy.perception.network import DetectorNet, NetworkConfig
 from langpolicy.perception.preprocess import from_stored
 from langpolicy.perception.scoring import DetectionScores, score_image, summarize_scores
 from langpolicy.perception.targets import decode, detection_loss, encode_targets
-from langpolicy.policy.checkpoint import load_state
+from langpolicy.weights import load_state, save_state
 
 
 @dataclass(frozen=True)
@@ -177,9 +177,7 @@ class DetectorTrainer:
                 "order": self._order,
                 "cursor": torch.tensor(self._cursor),
             }
-            tmp = self.out / "state.pt.tmp"
-            torch.save(state, tmp)
-            tmp.replace(self.out / "state.pt")
+            save_state(self.out / "state.pt", state)
             tmp = self.out / "history.json.tmp"
             tmp.write_text(json.dumps(self.history))
             tmp.replace(self.out / "history.json")
