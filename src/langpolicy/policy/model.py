@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -156,20 +158,10 @@ class LanguagePolicy(PolicyModule):
     ) -> np.ndarray:
         """Start a sub-task: candidates (C, 5) + mask (C,), the sentence, the start state (7,).
         Returns the attention over the candidates (C,)."""
-        f, m = check_candidates(features, candidate_mask)
-        ids, wmask = self.words.ids([sentence], extend=True, warn=True)
-        words = self.words(ids)
-        e, attn, _ = self.semantic(
-            words,
-            wmask,
-            self.encode_features(torch.as_tensor(f).unsqueeze(0)),
-            torch.as_tensor(m).unsqueeze(0),
+        self._e, self._hidden, self._attention = start_subtask(
+            self, features, candidate_mask, sentence, state
         )
-        self._e = e
-        r0 = self.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))
-        self._hidden = self.controller.initial_hidden(r0)
         self._phi = None
-        self._attention = attn[0].numpy()
         return self._attention.copy()
 
     @torch.no_grad()
@@ -195,3 +187,21 @@ class LanguagePolicy(PolicyModule):
             phi=float(phi[0]),
             trajectory=self.normalizer.inverse(traj)[0].numpy().astype(np.float64),
         )
+
+
+def start_subtask(
+    policy: Any, features: np.ndarray, candidate_mask: np.ndarray, sentence: str, state: np.ndarray
+) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
+    """The semantic model's task embedding e, the controller's first hidden state (from the
+    start state r_0) and the attention (C,), for a policy with ours' semantic model and an
+    `initial_hidden` controller (ours, and the FF-step ablation)."""
+    f, m = check_candidates(features, candidate_mask)
+    ids, wmask = policy.words.ids([sentence], extend=True, warn=True)
+    e, attn, _ = policy.semantic(
+        policy.words(ids),
+        wmask,
+        policy.encode_features(torch.as_tensor(f).unsqueeze(0)),
+        torch.as_tensor(m).unsqueeze(0),
+    )
+    r0 = policy.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))
+    return e, policy.controller.initial_hidden(r0), attn[0].numpy()

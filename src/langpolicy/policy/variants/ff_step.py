@@ -15,7 +15,6 @@ from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
     attention_accuracy,
-    check_candidates,
     check_state,
     phase_targets,
     smooth_gripper,
@@ -24,6 +23,7 @@ from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.controller import DELTA_SCALE, mlp
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import LossWeights, attention_loss, masked_mse
+from langpolicy.policy.model import start_subtask
 from langpolicy.policy.normalize import Normalizer
 
 
@@ -129,19 +129,10 @@ class FFStepPolicy(PolicyModule):
         self, features: np.ndarray, candidate_mask: np.ndarray, sentence: str, state: np.ndarray
     ) -> np.ndarray:
         """Start a sub-task; returns the attention over the candidates (C,)."""
-        f, m = check_candidates(features, candidate_mask)
-        ids, wmask = self.words.ids([sentence], extend=True, warn=True)
-        e, attn, _ = self.semantic(
-            self.words(ids),
-            wmask,
-            self.encode_features(torch.as_tensor(f).unsqueeze(0)),
-            torch.as_tensor(m).unsqueeze(0),
+        self._e, self._hidden, self._attention = start_subtask(
+            self, features, candidate_mask, sentence, state
         )
-        self._e = e
-        r0 = self.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))
-        self._hidden = self.controller.initial_hidden(r0)
         self._phi = None
-        self._attention = attn[0].numpy()
         return self._attention.copy()
 
     @torch.no_grad()
