@@ -81,3 +81,27 @@ def test_overrides_are_typed_and_unknown_keys_list_the_valid_ones() -> None:
         TrainConfig().with_overrides(["bogus=1"])
     with pytest.raises(ValueError, match="key=value"):
         TrainConfig().with_overrides(["batch_size"])
+
+
+def test_state_noise_is_resumed_exactly_and_validated(tmp_path: Path) -> None:
+    data = samples(10)
+    noisy = tiny(12, state_noise=0.02, state_noise_walk=0.002)
+    straight = Trainer(noisy, data, None, tmp_path / "a", log=lambda _: None)
+    straight.run()
+    first = Trainer(noisy, data, None, tmp_path / "b", log=lambda _: None)
+    first.run(until=7)
+    again = Trainer(noisy, data, None, tmp_path / "b", log=lambda _: None)
+    again.resume()
+    again.run()
+    for (name, a), (_, b) in zip(
+        straight.policy.state_dict().items(), again.policy.state_dict().items(), strict=True
+    ):
+        torch.testing.assert_close(a, b, msg=f"parameter {name} differs after resume")
+    clean = Trainer(tiny(12), data, None, tmp_path / "c", log=lambda _: None)
+    clean.run()
+    w_noisy = straight.policy.state_dict()
+    assert any(not torch.equal(v, w_noisy[k]) for k, v in clean.policy.state_dict().items()), (
+        "the noise changed nothing"
+    )
+    with pytest.raises(ValueError, match="state noise walk must be in"):
+        TrainConfig(state_noise_walk=-1.0)

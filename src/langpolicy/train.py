@@ -17,6 +17,7 @@ from torch.utils.data import DataLoader, Dataset
 from langpolicy.errors import InvalidInputError
 from langpolicy.overrides import coerce_override, split_override
 from langpolicy.policy import batch as K
+from langpolicy.policy.augment import StateNoise, perturb_states
 from langpolicy.policy.checkpoint import load_policy, save_policy
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
@@ -50,9 +51,15 @@ class TrainConfig:
     candidates: str = "oracle"
     """Whose candidates the samples hold: "oracle" (ground truth) or a sidecar's name, e.g.
     "detector" (made by `langpolicy detector label`), to train on what the policy will see."""
+    state_noise: float = 0.0
+    """Std (rad) of a per-sequence joint offset added to the states the controller observes
+    in training (targets stay the expert's; langpolicy.policy.augment). 0: off."""
+    state_noise_walk: float = 0.0
+    """Std (rad) of the per-step increments of a random walk added on top. 0: off."""
     policy: PolicyConfig = field(default_factory=PolicyConfig)
 
     def __post_init__(self) -> None:
+        StateNoise(self.state_noise, self.state_noise_walk)  # validates both
         for name in ("steps", "batch_size", "eval_every", "checkpoint_every", "log_every"):
             if getattr(self, name) < 1:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -213,7 +220,11 @@ class Trainer:
             self._cursor = 0
         idx = self._order[self._cursor : self._cursor + bs].tolist()
         self._cursor += bs
-        return collate([self._samples[i] for i in idx], self.policy.words)
+        batch = collate([self._samples[i] for i in idx], self.policy.words)
+        noise = StateNoise(self.cfg.state_noise, self.cfg.state_noise_walk)
+        if noise.active:  # drawn from the data generator, so --resume repeats it exactly
+            batch[K.OBSERVED_STATES] = perturb_states(batch[K.STATES], noise, self._gen)
+        return batch
 
     @torch.no_grad()
     def validate(self) -> dict[str, float]:

@@ -11,6 +11,9 @@ CANDIDATE_MASK: Final[str] = "candidate_mask"  # (B, C) bool, False = empty slot
 ATTENTION_LABEL: Final[str] = "attention_label"  # (B,) long, the target's slot (-1: none)
 STATES: Final[str] = "states"  # (B, T, 7) float, raw units, padded with the last state
 COMMANDS: Final[str] = "commands"  # (B, T, 7) float: the expert's command after each state
+OBSERVED_STATES: Final[str] = "observed_states"
+"""(B, T, 7) float, optional: the states the controller is given, where training perturbs
+them (langpolicy.policy.augment); targets always come from STATES / COMMANDS."""
 MASK: Final[str] = "mask"  # (B, T) bool, True on real steps
 LENGTH: Final[str] = "length"  # (B,) long, T per sample
 

@@ -12,6 +12,7 @@ from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.attention import SemanticModel, SemanticModule
+from langpolicy.policy.augment import observed_states
 from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
@@ -101,7 +102,10 @@ class LanguagePolicy(PolicyModule):
             y = torch.cat([r[:, :1], c[:, :-1]], dim=1)  # y_{t+1} = command sent after r_t
         mask = batch[K.MASK]  # (B, T)
         length = batch[K.LENGTH].to(r.dtype)  # (B,)
-        nxt, w, phi, delta = self.controller(r, e)
+        r_in = observed_states(
+            batch, r, self.normalizer, cfg.gripper_smoothing
+        )  # what the GRU sees (perturbed in training)
+        nxt, w, phi, delta = self.controller(r_in, e)
         step_mask = mask[:, 1:]  # a next target exists
         l_next = masked_mse(nxt[:, :-1], y[:, 1:], step_mask)
         l_traj = l_next

@@ -11,6 +11,7 @@ from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.attention import SemanticModel
+from langpolicy.policy.augment import observed_states
 from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
@@ -105,7 +106,9 @@ class FFStepPolicy(PolicyModule):
         )
         r = self.normalizer(smooth_gripper(batch[K.STATES], self.config.gripper_smoothing))
         mask, length = batch[K.MASK], batch[K.LENGTH]  # (B, T), (B,)
-        nxt, phi, delta, _ = self.controller(r, e)
+        nxt, phi, delta, _ = self.controller(
+            observed_states(batch, r, self.normalizer, self.config.gripper_smoothing), e
+        )
         l_next = masked_mse(nxt[:, :-1], r[:, 1:], mask[:, 1:])
         l_phi = masked_mse(phi, phase_targets(length, r.shape[1]), mask)
         l_delta = F.mse_loss(delta, 1.0 / (length.to(r.dtype) - 1).clamp(min=1))

@@ -8,6 +8,7 @@ import torch
 from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
+from langpolicy.policy.augment import observed_states
 from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
@@ -76,7 +77,10 @@ class RecurrentStepPolicy(PolicyModule):
             self.encode_features(batch[K.FEATURES]),
             batch[K.CANDIDATE_MASK],
         )
-        x = torch.cat([r, c.unsqueeze(1).expand(-1, r.shape[1], -1)], dim=-1)  # (B, T, D+E)
+        r_in = observed_states(
+            batch, r, self.normalizer, self.config.gripper_smoothing
+        )  # perturbed in training, targets stay r
+        x = torch.cat([r_in, c.unsqueeze(1).expand(-1, r.shape[1], -1)], dim=-1)  # (B, T, D+E)
         nxt, phi, _ = self.net(x)  # (B, T, D), (B, T)
         l_next = masked_mse(nxt[:, :-1], r[:, 1:], mask[:, 1:])
         l_phi = masked_mse(phi, phase_targets(batch[K.LENGTH], r.shape[1]), mask)
