@@ -157,3 +157,43 @@ def test_probe_finds_grasp_pour_and_pushes_on_an_expert_replay() -> None:
             assert probe.push_step is not None and probe.grasp is not None
             assert probe.push_step < probe.grasp.step
             assert probe.to_json()["push"]["wrench"][2] == 0.0  # horizontal
+
+
+class _Replay:
+    """A stand-in policy that sends the expert's pick commands, then holds the last one; it
+    reports phi 1 after the last command if `finish`, else 0 throughout (never done)."""
+
+    has_attention = False
+
+    def __init__(self, commands: np.ndarray, finish: bool) -> None:
+        self.commands, self.k, self.finish = commands, 0, finish
+
+    def reset(self, f: np.ndarray, m: np.ndarray, text: str, state: np.ndarray) -> np.ndarray:
+        self.k = 0
+        return m / m.sum()
+
+    def act(self, state: np.ndarray, horizon: int = 20) -> ActOutput:
+        target = self.commands[min(self.k, len(self.commands) - 1)]
+        self.k += 1
+        phi = 1.0 if self.finish and self.k >= len(self.commands) else 0.0
+        return ActOutput(target, np.ones(1), phi, target[None])
+
+
+def test_a_timed_out_subtask_fails_even_where_the_physics_succeeds() -> None:
+    scene = sample_scene(1_000_003)
+    demo = run_expert(scene, record_images=False)
+    assert demo.pick.success
+    cfg = RunnerConfig(max_pick_steps=len(demo.pick.commands) + 5, max_pour_steps=3)
+    outcomes = {
+        finish: run_episode(
+            _Replay(demo.pick.commands, finish),  # type: ignore[arg-type]
+            scene,
+            OraclePerception(np.random.default_rng(0)),
+            cfg=cfg,
+        )
+        for finish in (True, False)
+    }
+    assert outcomes[True].pick_success and not outcomes[True].pick.timed_out  # same grasp
+    late = outcomes[False]
+    assert late.pick.timed_out and late.status == "timeout"
+    assert not late.pick_success and not late.seq_success

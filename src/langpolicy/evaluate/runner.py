@@ -294,7 +294,9 @@ def run_episode(
     state, info, blown = _hold(env, state, PICK_JUDGE_STEPS)  # judged over the next second
     if blown:
         return ended(pick, None, False, False, {}, "blowup")
-    pick_success = bool(info["pick_success"])
+    # a time-out is a failure whatever the physics says (the rule): the policy did not
+    # finish the sub-task it was given
+    pick_success = bool(info["pick_success"]) and not pick.timed_out
     state, pour, blown, info = _subtask(
         env,
         policy,
@@ -314,7 +316,7 @@ def run_episode(
         state, info, blown = _hold(env, state, POUR_SETTLE_STEPS, probe, "pour")
     status = "blowup" if blown else ("timeout" if pick.timed_out or pour.timed_out else "ok")
     particles = info.get("particles", {}) if not blown else {}
-    pour_success = bool(info.get("pour_success", False)) and not blown
+    pour_success = bool(info.get("pour_success", False)) and not blown and not pour.timed_out
     return ended(pick, pour, pick_success, pour_success, particles, status)
 
 
