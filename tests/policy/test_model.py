@@ -124,3 +124,37 @@ def test_inference_phase_never_stalls_on_a_constant_state(policy: LanguagePolicy
     phis = [policy.act(np.zeros(7)).phi for _ in range(30)]  # the robot does not move
     steps = np.diff(phis)
     assert np.all(steps > 0)  # at least phase_floor * delta_phi per step
+
+
+def test_delta_phi_learns_from_its_own_loss_only_when_detached() -> None:
+    from langpolicy.policy.losses import LossWeights
+
+    batch = make_batch()
+    only_traj = LossWeights(attention=0.0, trajectory=1.0, phase=0.0, weights=0.0, delta=0.0)
+    for detach, reached in ((True, False), (False, True)):
+        policy = make_policy(detach_delta=detach)
+        policy.loss_weights = only_traj
+        policy.controller.detach_delta = detach  # as built with an L_delta term present
+        loss, _ = policy(batch)
+        loss.backward()
+        grads = [p.grad for p in policy.controller.f_delta.parameters()]
+        got = any(g is not None and float(g.abs().sum()) > 0 for g in grads)
+        assert got == reached, f"detach_delta={detach}: L_t reached f_delta: {got}"
+
+
+def test_the_phase_floor_comes_from_the_config() -> None:
+    from langpolicy.policy.controller import DELTA_SCALE
+
+    features = np.random.default_rng(1).random((6, 5)).astype(np.float32)
+    for floor in (0.0, 1.0):
+        policy = make_policy(phase_floor=floor)
+        assert policy.phase_floor == floor
+        policy.reset(features, np.ones(6, dtype=bool), "pour it all", np.zeros(7))
+        assert policy._e is not None
+        with torch.no_grad():
+            delta = float(DELTA_SCALE * torch.sigmoid(policy.controller.f_delta(policy._e)))
+        steps = np.diff([policy.act(np.zeros(7)).phi for _ in range(10)])  # (9,)
+        if floor == 1.0:  # at least one delta_phi per step
+            assert np.all(steps >= delta * (1 - 1e-4))
+        else:  # an untrained phase on a still robot moves less than that
+            assert np.any(steps < delta * 0.5)

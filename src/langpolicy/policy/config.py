@@ -42,6 +42,14 @@ class PolicyConfig:
     command sent after r_t sits at phi_{t+1}). Our servos lag their targets: a policy that
     commands the next recorded state falls behind its own plan in closed loop, while one
     fitted to the commands sends what moved the expert's arm."""
+    detach_delta: bool = True
+    """delta_phi is learnt from L_delta alone: it enters H(phi_t + delta_phi) w_t detached
+    (a deviation). Trained through L_t as well, it settled at about half the demonstrations'
+    1 / (T - 1) (measured on the validation pours), and the run-time phase floor counts on it.
+    A loss without L_delta (a Table 2 ablation) keeps the paper's coupling."""
+    phase_floor: float = 1.0
+    """Run time only: phi_t >= phi_{t-1} + phase_floor * delta_phi (a deviation; see
+    LanguagePolicy.act). 0 leaves the predicted phase as it is."""
     loss: LossWeights = field(default_factory=LossWeights)
     variant: str = DEFAULT_VARIANT
     """Which model this config builds: a name of langpolicy.policy.variants.VARIANTS ("ours":
@@ -61,6 +69,8 @@ class PolicyConfig:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.trajectory_points < 0:
             raise InvalidInputError(f"trajectory_points must be >= 0, got {self.trajectory_points}")
+        if not 0.0 <= self.phase_floor <= 2.0:
+            raise InvalidInputError(f"phase_floor must be in [0, 2], got {self.phase_floor}")
         if self.target not in TARGETS:
             raise InvalidInputError(f"target must be one of {TARGETS}, got {self.target!r}")
         if self.class_encoding not in CLASS_ENCODINGS:

@@ -26,10 +26,17 @@ class Controller(nn.Module):
     (f_w([h_t, e]), f_phi([h_t, e]), f_delta(e)); r_{t+1} = H(phi_t + delta_phi) w_t^T."""
 
     def __init__(
-        self, n_dof: int, task_dim: int, hidden: int = 7, mlp_width: int = 77, n_basis: int = 11
+        self,
+        n_dof: int,
+        task_dim: int,
+        hidden: int = 7,
+        mlp_width: int = 77,
+        n_basis: int = 11,
+        detach_delta: bool = False,
     ) -> None:
         super().__init__()
         self.n_dof, self.hidden = n_dof, hidden
+        self.detach_delta = detach_delta  # delta_phi learns from its own loss only
         self.gru = nn.GRU(n_dof, hidden, batch_first=True)
         # The paper sets h to r_0 (hidden = 7); a wider GRU starts from a learned lift of r_0.
         self.h0 = None if hidden == n_dof else nn.Linear(n_dof, hidden)
@@ -63,7 +70,8 @@ class Controller(nn.Module):
         """
         h, _ = self.gru(states, self.initial_hidden(states[:, 0]))  # (B, T, H)
         w, phi, delta = self.heads(h, e)
-        nxt = self.primitive((phi + delta.unsqueeze(-1)).unsqueeze(-1), w).squeeze(-2)
+        d = delta.detach() if self.detach_delta else delta
+        nxt = self.primitive((phi + d.unsqueeze(-1)).unsqueeze(-1), w).squeeze(-2)
         return nxt, w, phi, delta
 
     def step(

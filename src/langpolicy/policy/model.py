@@ -61,12 +61,14 @@ class LanguagePolicy(PolicyModule):
             config.controller_hidden,
             config.mlp_width,
             config.n_basis,
+            # without an L_delta term (a loss ablation) delta_phi can only learn through L_t
+            config.detach_delta and self.loss_weights.delta > 0,
         )
         self._e: torch.Tensor | None = None
         self._hidden: torch.Tensor | None = None
         self._phi: torch.Tensor | None = None
         self.monotone_phase = True
-        self.phase_floor = 0.5
+        self.phase_floor = config.phase_floor
         """Least phase progress per step, as a share of delta_phi (with monotone_phase)."""
         self._attention: np.ndarray | None = None
 
