@@ -14,7 +14,7 @@ from typing import Any, Final
 
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.reproduce.rows import EvalSpec
-from langpolicy.reproduce.scale import CONDITIONS, EVAL_SEED, ReproduceError
+from langpolicy.reproduce.scale import CONDITIONS, EVAL_SEED, SHIPPED_STATE_NOISE, ReproduceError
 
 RUNS_VERSION: Final[int] = 1
 """Part of every run's hash: bump it when what a run means changes."""
@@ -35,7 +35,12 @@ class TrainSpec:
     def train_config(self) -> Any:
         from langpolicy.train import TrainConfig
 
-        return TrainConfig(steps=self.steps, policy=self.policy)
+        return TrainConfig(
+            steps=self.steps,
+            policy=self.policy,
+            state_noise=SHIPPED_STATE_NOISE[0],
+            state_noise_walk=SHIPPED_STATE_NOISE[1],
+        )
 
     def payload(self, data: str) -> dict[str, Any]:
         return {

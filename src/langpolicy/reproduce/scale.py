@@ -108,6 +108,9 @@ SHIPPED_RECIPE: Final[PolicyConfig] = PolicyConfig(
     controller_hidden=32, class_encoding="onehot", target="commands"
 )
 """The model settings of the shipped policy (docs/model_card.md)."""
+SHIPPED_STATE_NOISE: Final[tuple[float, float]] = (0.02, 0.002)
+"""The shipped policy's TrainConfig (state_noise, state_noise_walk) in radians
+(docs/policy.md): every pipeline run and table row trains with them, so rows compare."""
 
 SMALL: Final[ReproduceScale] = ReproduceScale(
     name="small",

@@ -7,6 +7,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Final
 
@@ -14,6 +15,7 @@ from langpolicy.errors import LangPolicyError
 from langpolicy.reproduce.scale import (
     CONDITIONS,
     EVAL_SEED,
+    SHIPPED_STATE_NOISE,
     TRAIN_SEED,
     VAL_SEED,
     ReproduceError,
@@ -170,9 +172,13 @@ def stage_policy(out: Path, scale: ReproduceScale, st: Stages) -> Path:
     if step == scale.policy_steps and best.is_file():
         st.skip("policy", f"trained to step {step}")
         return best
-    cfg = TrainConfig(steps=scale.policy_steps)
+    cfg = TrainConfig(
+        steps=scale.policy_steps,
+        state_noise=SHIPPED_STATE_NOISE[0],
+        state_noise_walk=SHIPPED_STATE_NOISE[1],
+    )
     if scale.policy is not None:
-        cfg = TrainConfig(steps=scale.policy_steps, policy=scale.policy)
+        cfg = replace(cfg, policy=scale.policy)
     resume = step is not None and (run / "state.pt").is_file()
     what = f"{scale.policy_steps} steps" + (f", resuming at step {step}" if resume else "")
     with st.run("policy", what):
