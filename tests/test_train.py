@@ -105,3 +105,14 @@ def test_state_noise_is_resumed_exactly_and_validated(tmp_path: Path) -> None:
     )
     with pytest.raises(ValueError, match="state noise walk must be in"):
         TrainConfig(state_noise_walk=-1.0)
+
+
+def test_snapshots_keep_the_policy_every_n_steps(tmp_path: Path) -> None:
+    from langpolicy.policy.checkpoint import extra_info
+
+    Trainer(tiny(10, snapshot_every=4), samples(6), None, tmp_path, log=lambda _: None).run()
+    snaps = sorted(p.name for p in tmp_path.glob("step-*.safetensors"))
+    assert snaps == ["step-000004.safetensors", "step-000008.safetensors"]
+    assert extra_info(tmp_path / snaps[0])["step"] == 4
+    with pytest.raises(ValueError, match="snapshot_every must be >= 0"):
+        TrainConfig(snapshot_every=-1)

@@ -43,6 +43,9 @@ class TrainConfig:
     eval_every: int = 500
     checkpoint_every: int = 500
     log_every: int = 50
+    snapshot_every: int = 0
+    """Also keep RUN/step-<N>.safetensors every N steps (0: only last and best), for a curve
+    of closed-loop success against training time."""
     seed: int = 0
     threads: int = 1
     """torch intra-op threads; the GRU's small per-step ops run fastest on one (measured)."""
@@ -65,6 +68,8 @@ class TrainConfig:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.lr > 0:
             raise InvalidInputError(f"lr must be > 0, got {self.lr}")
+        if self.snapshot_every < 0:
+            raise InvalidInputError(f"snapshot_every must be >= 0, got {self.snapshot_every}")
 
     def with_overrides(self, pairs: Sequence[str]) -> TrainConfig:
         """Apply `key=value` overrides; `policy.key=value` reaches the model config."""
@@ -291,6 +296,8 @@ class Trainer:
                     self.save("best")
             if self.step % cfg.checkpoint_every == 0 or self.step in (cfg.steps, stop):
                 self.save("last")
+            if cfg.snapshot_every and self.step % cfg.snapshot_every == 0:
+                self.save(f"step-{self.step:06d}")
             if cfg.budget_minutes and time.perf_counter() - start > 60 * cfg.budget_minutes:
                 self.save("last")
                 self.log(f"stopped at step {self.step}: budget of {cfg.budget_minutes} min used")
