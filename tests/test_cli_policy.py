@@ -122,3 +122,12 @@ def test_demo_runs_a_policy_on_a_new_scene_and_writes_its_files(
     )
     assert (tmp_path / "episode.mp4").is_file() and (tmp_path / "summary.json").is_file()
     assert "scene 1000007" in capsys.readouterr().out
+
+
+def test_policy_export_sets_the_phase_floor(tmp_path: Path) -> None:
+    from langpolicy.policy.checkpoint import load_policy
+
+    src, out = tmp_path / "trained.safetensors", tmp_path / "shipped.safetensors"
+    save_policy(make_policy(), src)
+    assert main(["policy", "export", str(src), "--out", str(out), "--phase-floor", "0.7"]) == 0
+    assert load_policy(out).config.phase_floor == 0.7

@@ -115,6 +115,15 @@ def cmd_policy_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_policy_export(args: argparse.Namespace) -> int:
+    from langpolicy.policy.checkpoint import export_policy
+
+    runtime = {} if args.phase_floor is None else {"phase_floor": args.phase_floor}
+    policy = export_policy(args.model, args.out, runtime)
+    print(f"wrote {args.out} (phase_floor {policy.config.phase_floor})")
+    return 0
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from langpolicy.evaluate.evaluate import evaluate_seeds, print_table, write_results
     from langpolicy.evaluate.tasks import read_tasks
@@ -267,6 +276,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--resume", action="store_true", help="continue RUN/last exactly")
     q.set_defaults(func=cmd_policy_train)
+    q = psub.add_parser(
+        "export", help="copy a trained policy (e.g. to ship it), changing run-time settings"
+    )
+    q.add_argument("model", metavar="MODEL", help="a trained .safetensors policy")
+    q.add_argument("--out", required=True, metavar="PATH")
+    q.add_argument(
+        "--phase-floor",
+        type=float,
+        default=None,
+        help="least phase progress per step, as a share of delta_phi (run time only)",
+    )
+    q.set_defaults(func=cmd_policy_export)
 
     p = sub.add_parser("evaluate", help="closed-loop evaluation on test scenes")
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")

@@ -40,3 +40,27 @@ def test_a_checkpoint_of_another_config_names_both(tmp_path: Path) -> None:
     other = PolicyConfig(encoder="trainable", controller_hidden=32)
     with pytest.raises(CheckpointError, match="controller_hidden"):
         load_policy(tmp_path / "p.safetensors", expect=other)
+
+
+def test_export_changes_run_time_settings_only(tmp_path: Path) -> None:
+    from langpolicy.errors import InvalidInputError
+    from langpolicy.policy.checkpoint import export_policy, extra_info
+
+    src = tmp_path / "trained.safetensors"
+    save_policy(make_policy(phase_floor=1.0), src, {"step": 7})
+    out = tmp_path / "shipped.safetensors"
+    export_policy(src, out, {"phase_floor": 0.5})
+    shipped, trained = load_policy(out), load_policy(src)
+    assert shipped.config.phase_floor == 0.5 and shipped.phase_floor == 0.5
+    assert trained.config.phase_floor == 1.0
+    for (name, a), (_, b) in zip(
+        shipped.state_dict().items(), trained.state_dict().items(), strict=True
+    ):
+        torch.testing.assert_close(a, b, msg=f"{name} changed on export")
+    assert extra_info(out)["step"] == 7 and extra_info(out)["runtime"] == {"phase_floor": 0.5}
+    with pytest.raises(InvalidInputError, match="changed the trained model"):
+        export_policy(src, tmp_path / "x.safetensors", {"controller_hidden": 3})
+    with pytest.raises(InvalidInputError, match="phase_floor must be in"):
+        export_policy(src, tmp_path / "y.safetensors", {"phase_floor": 5.0})
+    with pytest.raises(InvalidInputError, match="new file"):
+        export_policy(src, src, {"phase_floor": 0.5})

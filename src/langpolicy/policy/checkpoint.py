@@ -16,6 +16,7 @@ from langpolicy.weights import load_state, load_weights, read_meta, save_weights
 
 __all__ = [
     "CheckpointError",
+    "export_policy",
     "extra_info",
     "load_policy",
     "load_state",
@@ -73,3 +74,33 @@ def extra_info(path: str | Path) -> dict[str, Any]:
     """The free-form `extra` dict saved with a checkpoint (training figures, data hash)."""
     out: dict[str, Any] = json.loads(read_header(path).get("extra", "{}"))
     return out
+
+
+RUNTIME_SETTINGS: tuple[str, ...] = ("phase_floor",)
+"""PolicyConfig fields that act at run time only, so a trained policy may change them."""
+
+
+def export_policy(
+    src: str | Path, dst: str | Path, runtime: dict[str, float] | None = None
+) -> PolicyModule:
+    """Copy a trained policy to `dst` (e.g. the shipped asset), with run-time-only settings
+    (RUNTIME_SETTINGS) changed; the weights, vocabulary and normalizer stay as trained."""
+    changes = dict(runtime or {})
+    bad = sorted(set(changes) - set(RUNTIME_SETTINGS))
+    if bad:
+        raise InvalidInputError(
+            f"{', '.join(bad)} changed the trained model; only {RUNTIME_SETTINGS} can be set "
+            "on export"
+        )
+    if Path(src).resolve() == Path(dst).resolve():
+        raise InvalidInputError(f"export to a new file, not onto {src}")
+    policy = load_policy(src)
+    try:
+        policy.config = PolicyConfig.from_dict({**policy.config.to_dict(), **changes})
+    except TypeError as err:
+        raise InvalidInputError(f"bad run-time setting: {err}") from err
+    for key, value in changes.items():
+        setattr(policy, key, value)  # the module reads its run-time settings at build time
+    extra = {**extra_info(src), "exported_from": str(Path(src).resolve()), "runtime": changes}
+    save_policy(policy, dst, extra)
+    return policy

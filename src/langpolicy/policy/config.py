@@ -47,9 +47,11 @@ class PolicyConfig:
     (a deviation). Trained through L_t as well, it settled at about half the demonstrations'
     1 / (T - 1) (measured on the validation pours), and the run-time phase floor counts on it.
     A loss without L_delta (a Table 2 ablation) keeps the paper's coupling."""
-    phase_floor: float = 1.0
+    phase_floor: float = 0.5
     """Run time only: phi_t >= phi_{t-1} + phase_floor * delta_phi (a deviation; see
-    LanguagePolicy.act). 0 leaves the predicted phase as it is."""
+    LanguagePolicy.act). 0 leaves the predicted phase as it is. 0.5 beat 1.0 on 100
+    validation scenes with the shipped policy (seq 0.79 against 0.75, pick 0.96 against
+    0.89): a full delta_phi a step hurries the pick when the arm runs late."""
     loss: LossWeights = field(default_factory=LossWeights)
     variant: str = DEFAULT_VARIANT
     """Which model this config builds: a name of langpolicy.policy.variants.VARIANTS ("ours":
