@@ -301,13 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="cl",
         help="cl: the policy gets the simulated state; gt: the demonstration's states",
     )
-    p.add_argument(
-        "--perception",
-        choices=("detector", "oracle"),
-        default="detector",
-        help="candidates from the detector (default) or the simulator's ground truth",
-    )
-    p.add_argument("--detector", default=None, metavar="PATH", help="default: the shipped one")
+    _perception_args(p)
     p.add_argument(
         "--illumination", action="store_true", help="scenes under the held-out lighting range"
     )
