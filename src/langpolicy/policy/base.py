@@ -54,6 +54,11 @@ class PolicyModule(nn.Module):
     def variant(self) -> str:
         return self.config.variant
 
+    @property
+    def phase_floor(self) -> float:
+        """Least phase progress per step at run time, as a share of delta_phi."""
+        return self.config.phase_floor
+
     def encode_features(self, f: torch.Tensor) -> torch.Tensor:
         """Candidates (..., 5) = [class / 22, box] -> what the model sees (config.feature_dim)."""
         if self.config.class_encoding == "index":

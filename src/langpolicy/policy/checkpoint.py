@@ -99,8 +99,6 @@ def export_policy(
         policy.config = PolicyConfig.from_dict({**policy.config.to_dict(), **changes})
     except TypeError as err:
         raise InvalidInputError(f"bad run-time setting: {err}") from err
-    for key, value in changes.items():
-        setattr(policy, key, value)  # the module reads its run-time settings at build time
     extra = {**extra_info(src), "exported_from": str(Path(src).resolve()), "runtime": changes}
     save_policy(policy, dst, extra)
     return policy

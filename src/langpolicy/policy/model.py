@@ -68,8 +68,6 @@ class LanguagePolicy(PolicyModule):
         self._hidden: torch.Tensor | None = None
         self._phi: torch.Tensor | None = None
         self.monotone_phase = True
-        self.phase_floor = config.phase_floor
-        """Least phase progress per step, as a share of delta_phi (with monotone_phase)."""
         self._attention: np.ndarray | None = None
 
     def build_semantic(self, config: PolicyConfig, words: WordTable) -> SemanticModule:

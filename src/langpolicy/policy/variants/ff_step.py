@@ -89,7 +89,6 @@ class FFStepPolicy(PolicyModule):
         self.controller = StepController(
             self.semantic.out_dim, config.controller_hidden, config.mlp_width
         )
-        self.phase_floor = config.phase_floor
         self._e: torch.Tensor | None = None
         self._hidden: torch.Tensor | None = None
         self._phi: torch.Tensor | None = None
