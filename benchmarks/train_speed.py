@@ -1,9 +1,11 @@
 """Training throughput of the full policy: sequences/s for forward + backward + Adam.
 
 350-step sequences (the reference's cap), MiniLM-sized word vectors (384-d), 6 candidates,
-the shipped recipe (its model settings and state noise) and, for reference, the paper's
-sizes. Prints a table, writes benchmarks/results/train_speed.json, ends with
-`train_sequences_per_s: X` (the shipped recipe at the batch size that trained it).
+the shipped recipe (its model settings, state noise and loss steps), the same with the
+losses at every step, and the paper's sizes; each with the compiled GRU recurrence and, for
+comparison, with nn.GRU. Prints a table, writes benchmarks/results/train_speed.json, ends
+with `train_sequences_per_s: X` (the shipped recipe at the batch size that trained it, with
+the compiled recurrence where this machine has a C compiler).
 """
 
 from __future__ import annotations
@@ -16,10 +18,12 @@ from pathlib import Path
 import torch
 
 from langpolicy.policy import batch as K
+from langpolicy.policy import gru_native
 from langpolicy.policy.augment import StateNoise, perturb_states
 from langpolicy.policy.language import WordTable
+from langpolicy.policy.losses import sample_loss_steps
 from langpolicy.policy.model import LanguagePolicy, PolicyConfig
-from langpolicy.reproduce.scale import SHIPPED_RECIPE, SHIPPED_STATE_NOISE
+from langpolicy.reproduce.scale import SHIPPED_LOSS_STEPS, SHIPPED_RECIPE, SHIPPED_STATE_NOISE
 from langpolicy.train import TrainConfig
 
 WORD_DIM = 384
@@ -41,18 +45,32 @@ def synthetic_batch(b: int, t: int, vocab: int) -> dict[str, torch.Tensor]:
     }
 
 
-def measure(b: int, t: int, seconds: float, config: PolicyConfig, noise: StateNoise) -> float:
+def measure(
+    b: int,
+    t: int,
+    seconds: float,
+    config: PolicyConfig,
+    noise: StateNoise,
+    loss_steps: int,
+    native: bool,
+) -> float:
     torch.manual_seed(0)
     words = WordTable("minilm", [f"w{i}" for i in range(200)], WORD_DIM)
     policy = LanguagePolicy(config, words)
+    if not native:  # the stock module, autograd through every time step
+        ctl = policy.controller
+        ctl.encode = lambda s: ctl.gru(s, ctl.initial_hidden(s[:, 0]))[0]  # type: ignore[method-assign]
     opt = torch.optim.Adam([p for p in policy.parameters() if p.requires_grad], lr=1e-3)
     batch = synthetic_batch(b, t, 200)
     gen = torch.Generator().manual_seed(0)
 
     def step_batch() -> dict[str, torch.Tensor]:
-        if not noise.active:
-            return batch
-        return {**batch, K.OBSERVED_STATES: perturb_states(batch[K.STATES], noise, gen)}
+        out = dict(batch)
+        if noise.active:
+            out[K.OBSERVED_STATES] = perturb_states(batch[K.STATES], noise, gen)
+        if loss_steps:
+            out[K.LOSS_STEPS] = sample_loss_steps(batch[K.LENGTH], loss_steps, gen)
+        return out
 
     for _ in range(2):  # warm-up
         loss, _ = policy(step_batch())
@@ -78,19 +96,43 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     used = TrainConfig().batch_size  # the shipped policy trained at the default, 64
     shipped = StateNoise(*SHIPPED_STATE_NOISE)
-    recipes = {"shipped": (SHIPPED_RECIPE, shipped), "paper": (PolicyConfig(), StateNoise())}
+    kernel = gru_native.kernel() is not None
+    recipes = {
+        "shipped": (SHIPPED_RECIPE, shipped, SHIPPED_LOSS_STEPS),
+        "all-steps": (SHIPPED_RECIPE, shipped, 0),
+        "paper": (PolicyConfig(), StateNoise(), 0),
+    }
     rows = []
-    for name, (config, noise) in recipes.items():
-        for b in sorted({16, 32, 64, used}):
-            sps = measure(b, 350, args.seconds, config, noise)
-            rows.append({"recipe": name, "batch": b, "steps": 350, "sequences_per_s": sps})
-            print(f"{name:<8} batch {b:>3} x 350 steps: {sps:8.0f} sequences/s")
+    print(f"{'recipe':<10} {'loss steps':>10} {'GRU':>9} {'batch':>5}  sequences/s (350 steps)")
+    for name, (config, noise, loss_steps) in recipes.items():
+        for native in (True, False) if kernel else (False,):
+            for b in sorted({32, 64, 128, used}):
+                sps = measure(b, 350, args.seconds, config, noise, loss_steps, native)
+                gru = "compiled" if native else "nn.GRU"
+                rows.append(
+                    {
+                        "recipe": name,
+                        "loss_steps": loss_steps,
+                        "gru": gru,
+                        "batch": b,
+                        "steps": 350,
+                        "sequences_per_s": sps,
+                    }
+                )
+                print(f"{name:<10} {loss_steps or 'all':>10} {gru:>9} {b:>5}  {sps:8.0f}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
-        json.dumps({"threads": args.threads, "rows": rows, "batch_used": used}, indent=2)
+        json.dumps(
+            {"threads": args.threads, "rows": rows, "batch_used": used, "kernel": kernel},
+            indent=2,
+        )
     )
-    best = next(r for r in rows if r["batch"] == used and r["recipe"] == "shipped")
+    best = next(
+        r
+        for r in rows
+        if r["batch"] == used and r["recipe"] == "shipped" and (r["gru"] == "compiled") == kernel
+    )
     print(f"train_sequences_per_s: {best['sequences_per_s']:.0f}")
 
 

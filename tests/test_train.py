@@ -83,28 +83,46 @@ def test_overrides_are_typed_and_unknown_keys_list_the_valid_ones() -> None:
         TrainConfig().with_overrides(["batch_size"])
 
 
-def test_state_noise_is_resumed_exactly_and_validated(tmp_path: Path) -> None:
-    data = samples(10)
-    noisy = tiny(12, state_noise=0.02, state_noise_walk=0.002)
-    straight = Trainer(noisy, data, None, tmp_path / "a", log=lambda _: None)
+def _assert_resume_is_exact_and_changes_training(
+    cfg: TrainConfig, data: list[dict], tmp_path: Path
+) -> None:
+    """Train cfg straight through (tmp/a) and stopped at step 7 then resumed (tmp/b): the
+    weights must agree, and differ from those of the plain tiny(12) config (tmp/c)."""
+    straight = Trainer(cfg, data, None, tmp_path / "a", log=lambda _: None)
     straight.run()
-    first = Trainer(noisy, data, None, tmp_path / "b", log=lambda _: None)
+    first = Trainer(cfg, data, None, tmp_path / "b", log=lambda _: None)
     first.run(until=7)
-    again = Trainer(noisy, data, None, tmp_path / "b", log=lambda _: None)
+    again = Trainer(cfg, data, None, tmp_path / "b", log=lambda _: None)
     again.resume()
     again.run()
     for (name, a), (_, b) in zip(
         straight.policy.state_dict().items(), again.policy.state_dict().items(), strict=True
     ):
         torch.testing.assert_close(a, b, msg=f"parameter {name} differs after resume")
-    clean = Trainer(tiny(12), data, None, tmp_path / "c", log=lambda _: None)
-    clean.run()
-    w_noisy = straight.policy.state_dict()
-    assert any(not torch.equal(v, w_noisy[k]) for k, v in clean.policy.state_dict().items()), (
-        "the noise changed nothing"
+    plain = Trainer(tiny(12), data, None, tmp_path / "c", log=lambda _: None)
+    plain.run()
+    w = straight.policy.state_dict()
+    assert any(not torch.equal(v, w[k]) for k, v in plain.policy.state_dict().items()), (
+        "the setting changed nothing"
     )
+
+
+def test_state_noise_is_resumed_exactly_and_validated(tmp_path: Path) -> None:
+    data = samples(10)
+    noisy = tiny(12, state_noise=0.02, state_noise_walk=0.002)
+    _assert_resume_is_exact_and_changes_training(noisy, data, tmp_path)
     with pytest.raises(ValueError, match="state noise walk must be in"):
         TrainConfig(state_noise_walk=-1.0)
+
+
+def test_loss_steps_and_word_swaps_are_resumed_exactly_and_validated(tmp_path: Path) -> None:
+    data = samples(10)
+    cfg = tiny(12, loss_steps=3, word_swap=0.2)
+    _assert_resume_is_exact_and_changes_training(cfg, data, tmp_path)
+    with pytest.raises(ValueError, match="loss_steps must be an integer >= 0"):
+        TrainConfig(loss_steps=-1)
+    with pytest.raises(ValueError, match="word_swap must be in"):
+        TrainConfig(word_swap=1.5)
 
 
 def test_snapshots_keep_the_policy_every_n_steps(tmp_path: Path) -> None:

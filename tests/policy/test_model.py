@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from langpolicy.policy import batch as K
@@ -158,3 +159,37 @@ def test_the_phase_floor_comes_from_the_config() -> None:
             assert np.all(steps >= delta * (1 - 1e-4))
         else:  # an untrained phase on a still robot moves less than that
             assert np.any(steps < delta * 0.5)
+
+
+def test_sampled_loss_steps_estimate_the_all_steps_losses() -> None:
+    from langpolicy.policy.losses import sample_loss_steps
+
+    policy = make_policy(trajectory_points=4)
+    batch = make_batch(b=4, t=30)
+    with torch.no_grad():
+        _, full = policy(batch)
+        g = torch.Generator().manual_seed(0)
+        draws = []
+        for _ in range(200):
+            sampled = {**batch, K.LOSS_STEPS: sample_loss_steps(batch[K.LENGTH], 4, g)}
+            draws.append(policy(sampled)[1])
+    for name in ("next_step", "weights"):  # the same steps as the full pass: unbiased
+        mean = sum(d[name] for d in draws) / len(draws)
+        assert mean == pytest.approx(full[name], rel=0.05), name
+    mean_loss = sum(d["loss"] for d in draws) / len(draws)
+    assert mean_loss == pytest.approx(full["loss"], rel=0.1)
+    assert draws[0]["next_step"] != draws[1]["next_step"]  # the draws differ
+
+
+def test_loss_steps_lie_on_steps_with_a_successor() -> None:
+    from langpolicy.policy.losses import sample_loss_steps
+
+    length = torch.tensor([30, 2, 1, 17])
+    a = sample_loss_steps(length, 64, torch.Generator().manual_seed(0))
+    assert a.shape == (4, 64) and a.dtype == torch.long
+    assert bool((a >= 0).all()) and bool((a <= (length - 2).clamp(min=0).unsqueeze(1)).all())
+    assert len(set(a[0].tolist())) > 20  # spread over the 29 steps
+    again = sample_loss_steps(length, 64, torch.Generator().manual_seed(0))
+    assert torch.equal(a, again)
+    with pytest.raises(ValueError, match="k must be >= 1"):
+        sample_loss_steps(length, 0, torch.Generator())

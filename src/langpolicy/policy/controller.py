@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from langpolicy.policy.gru import gru_sequence
 from langpolicy.policy.primitives import MotorPrimitive
 
 DELTA_SCALE = 0.05
@@ -61,14 +62,22 @@ class Controller(nn.Module):
         delta = DELTA_SCALE * torch.sigmoid(self.f_delta(e)).squeeze(-1)
         return w, phi, delta
 
-    def forward(
-        self, states: torch.Tensor, e: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Teacher-forced over a whole sequence of normalized states (B, T, D).
+    def encode(self, states: torch.Tensor) -> torch.Tensor:
+        """Normalized states (B, T, D) -> h (B, T, H), teacher-forced."""
+        return gru_sequence(self.gru, states, self.initial_hidden(states[:, 0]))
 
-        Returns next targets r_{t+1} (B, T, D), w (B, T, D*B), phi (B, T), delta (B,).
+    def forward(
+        self, states: torch.Tensor, e: torch.Tensor, at: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Teacher-forced over a whole sequence of normalized states (B, T, D); the heads
+        run at every step, or only at the steps `at` (B, M) where given.
+
+        Returns next targets r_{t+1} (B, M, D), w (B, M, D*B), phi (B, M), delta (B,), with
+        M = T without `at`.
         """
-        h, _ = self.gru(states, self.initial_hidden(states[:, 0]))  # (B, T, H)
+        h = self.encode(states)  # (B, T, H)
+        if at is not None:
+            h = torch.gather(h, 1, at.unsqueeze(-1).expand(-1, -1, h.shape[-1]))  # (B, M, H)
         w, phi, delta = self.heads(h, e)
         d = delta.detach() if self.detach_delta else delta
         nxt = self.primitive((phi + d.unsqueeze(-1)).unsqueeze(-1), w).squeeze(-2)

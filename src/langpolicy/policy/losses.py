@@ -21,7 +21,7 @@ class LossWeights:
 
 def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean squared error over the entries where mask is True (mask broadcasts over the
-    trailing dims of pred)."""
+    trailing dims of pred); a float mask weights the entries (a weighted mean)."""
     while mask.dim() < pred.dim():
         mask = mask.unsqueeze(-1)
     m = mask.expand_as(pred).to(pred.dtype)
@@ -36,3 +36,13 @@ def attention_loss(logits: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
         return logits.sum() * 0.0
     safe = logits[valid].masked_fill(torch.isinf(logits[valid]), -1e9)
     return F.cross_entropy(safe, label[valid])
+
+
+def sample_loss_steps(length: torch.Tensor, k: int, generator: torch.Generator) -> torch.Tensor:
+    """K time steps per sequence, uniform over those with a successor (0 .. T_b - 2; 0 for
+    a one-step sequence, whose weight is then 0): length (B,) -> (B, K) long."""
+    if k < 1:
+        raise ValueError(f"k must be >= 1, got {k}")
+    span = (length - 1).clamp(min=1).to(torch.float64).unsqueeze(1)  # (B, 1)
+    u = torch.rand(length.shape[0], k, generator=generator, dtype=torch.float64)
+    return (u * span).floor().long().clamp(max=(length - 2).clamp(min=0).unsqueeze(1))

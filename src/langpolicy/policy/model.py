@@ -12,7 +12,7 @@ from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.attention import SemanticModel, SemanticModule
-from langpolicy.policy.augment import observed_states
+from langpolicy.policy.augment import observed_states, swapped_words
 from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
@@ -86,7 +86,7 @@ class LanguagePolicy(PolicyModule):
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """Teacher-forced loss over a batch (see policy.batch for the keys and shapes)."""
         cfg = self.config
-        words = self.words(batch[K.WORD_IDS])  # (B, L, d)
+        words = swapped_words(batch, self.words(batch[K.WORD_IDS]))  # (B, L, d)
         e, attn, logits = self.semantic(
             words,
             batch[K.WORD_MASK],
@@ -105,16 +105,21 @@ class LanguagePolicy(PolicyModule):
         r_in = observed_states(
             batch, r, self.normalizer, cfg.gripper_smoothing
         )  # what the GRU sees (perturbed in training)
-        nxt, w, phi, delta = self.controller(r_in, e)
-        step_mask = mask[:, 1:]  # a next target exists
-        l_next = masked_mse(nxt[:, :-1], y[:, 1:], step_mask)
-        l_traj = l_next
-        if cfg.trajectory_points > 0:
-            l_traj = l_next + self._whole_trajectory_loss(y, w, mask, batch[K.LENGTH])
         t = torch.arange(r.shape[1], device=r.device, dtype=r.dtype)
-        phi_star = t.unsqueeze(0) / (length - 1).clamp(min=1).unsqueeze(1)  # (B, T)
-        l_phi = masked_mse(phi, phi_star.clamp(max=1.0), mask)
-        l_w = masked_mse(w[:, 1:], w[:, :-1], step_mask)
+        phi_star = (t.unsqueeze(0) / (length - 1).clamp(min=1).unsqueeze(1)).clamp(max=1.0)
+        if K.LOSS_STEPS in batch:
+            l_next, l_traj, l_phi, l_w, delta = self._sampled_step_losses(
+                batch, r_in, e, y, phi_star
+            )
+        else:
+            nxt, w, phi, delta = self.controller(r_in, e)
+            step_mask = mask[:, 1:]  # a next target exists
+            l_next = masked_mse(nxt[:, :-1], y[:, 1:], step_mask)
+            l_traj = l_next
+            if cfg.trajectory_points > 0:
+                l_traj = l_next + self._whole_trajectory_loss(y, w, mask, batch[K.LENGTH])
+            l_phi = masked_mse(phi, phi_star, mask)  # (B, T)
+            l_w = masked_mse(w[:, 1:], w[:, :-1], step_mask)
         l_delta = F.mse_loss(delta, 1.0 / (length - 1).clamp(min=1))
         if self.has_attention:
             l_att = attention_loss(logits, batch[K.ATTENTION_LABEL])
@@ -144,6 +149,34 @@ class LanguagePolicy(PolicyModule):
             ),
         }
         return loss, info
+
+    def _sampled_step_losses(
+        self,
+        batch: dict[str, torch.Tensor],
+        r_in: torch.Tensor,
+        e: torch.Tensor,
+        y: torch.Tensor,
+        phi_star: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """L_next, L_t, L_phi, L_w at K sampled steps a per sequence (batch LOSS_STEPS) and
+        their successors a + 1, instead of at every step: the GRU still reads the whole
+        sequence, the heads (most of a step's arithmetic) run at 2K steps. Each sequence's
+        K terms carry weight (T_b - 1) / K, so every loss estimates its all-steps masked
+        mean, in which a sequence counts by its length. (l_next, l_traj, l_phi, l_w, delta)."""
+        a = batch[K.LOSS_STEPS]  # (B, K)
+        k, steps = a.shape[1], r_in.shape[1]
+        sel = torch.cat([a, (a + 1).clamp(max=steps - 1)], dim=1)  # (B, 2K)
+        nxt, w, phi, delta = self.controller(r_in, e, at=sel)  # (B, 2K, ...)
+        length = batch[K.LENGTH].to(r_in.dtype)
+        share = ((length - 1).clamp(min=0) / k).unsqueeze(1).expand(-1, k)  # (B, K)
+        y_next = torch.gather(y, 1, sel[:, k:].unsqueeze(-1).expand(-1, -1, y.shape[-1]))
+        l_next = masked_mse(nxt[:, :k], y_next, share)
+        l_traj = l_next
+        if self.config.trajectory_points > 0:
+            l_traj = l_next + self._whole_trajectory_loss(y, w[:, :k], share, batch[K.LENGTH])
+        l_phi = masked_mse(phi, torch.gather(phi_star, 1, sel), torch.cat([share, share], 1))
+        l_w = masked_mse(w[:, k:], w[:, :k], share)
+        return l_next, l_traj, l_phi, l_w, delta
 
     def _whole_trajectory_loss(
         self, r: torch.Tensor, w: torch.Tensor, mask: torch.Tensor, length: torch.Tensor

@@ -112,6 +112,10 @@ SHIPPED_STATE_NOISE: Final[tuple[float, float]] = (0.02, 0.002)
 """The shipped policy's TrainConfig (state_noise, state_noise_walk) in radians
 (docs/policy.md): every pipeline run and table row trains with them, so rows compare."""
 
+SHIPPED_LOSS_STEPS: Final[int] = 16
+"""The shipped policy's TrainConfig.loss_steps: its heads and losses at 16 random steps per
+sequence (and their successors); every pipeline run and table row trains with it."""
+
 SMALL: Final[ReproduceScale] = ReproduceScale(
     name="small",
     episodes=600,

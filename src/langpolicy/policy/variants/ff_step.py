@@ -11,7 +11,7 @@ from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.attention import SemanticModel
-from langpolicy.policy.augment import observed_states
+from langpolicy.policy.augment import observed_states, swapped_words
 from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
@@ -22,6 +22,7 @@ from langpolicy.policy.base import (
 )
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.controller import DELTA_SCALE, mlp
+from langpolicy.policy.gru import gru_sequence
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import LossWeights, attention_loss, masked_mse
 from langpolicy.policy.model import start_subtask
@@ -50,7 +51,11 @@ class StepController(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """states (B, T, D), e (B, E) -> next (B, T, D), phi (B, T), delta (B,), hidden."""
         h0 = self.initial_hidden(states[:, 0]) if hidden is None else hidden
-        h, hidden = self.gru(states, h0)  # (B, T, H)
+        if torch.is_grad_enabled():  # training: the hand-written recurrence (policy.gru)
+            h = gru_sequence(self.gru, states, h0)  # (B, T, H)
+            hidden = h[:, -1].unsqueeze(0)
+        else:
+            h, hidden = self.gru(states, h0)  # (B, T, H)
         x = torch.cat([h, e.unsqueeze(1).expand(-1, h.shape[1], -1)], dim=-1)
         phi = torch.sigmoid(self.f_phi(x)).squeeze(-1)
         delta = DELTA_SCALE * torch.sigmoid(self.f_delta(e)).squeeze(-1)
@@ -96,7 +101,7 @@ class FFStepPolicy(PolicyModule):
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """Teacher-forced loss over a batch (see policy.batch for the keys and shapes)."""
-        words = self.words(batch[K.WORD_IDS])  # (B, L, d)
+        words = swapped_words(batch, self.words(batch[K.WORD_IDS]))  # (B, L, d)
         e, attn, logits = self.semantic(
             words,
             batch[K.WORD_MASK],

@@ -1,0 +1,111 @@
+"""The compiled GRU recurrence (gru_kernel.c): built with the system C compiler on first
+use, cached, loaded with ctypes; None where no compiler is found (the pure-PyTorch loop of
+langpolicy.policy.gru then runs instead, with a warning)."""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import warnings
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+FLAGS = ("-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-fPIC", "-shared")
+"""-ffast-math with -fopenmp-simd lets gcc call glibc's vector expf (libmvec)."""
+DISABLE_ENV = "LANGPOLICY_NATIVE"
+"""Set to 0 to use the pure-PyTorch recurrence."""
+CACHE_ENV = "LANGPOLICY_CACHE_DIR"
+"""Where the compiled library is kept (default ~/.cache/langpolicy)."""
+
+FLOAT_P = ctypes.POINTER(ctypes.c_float)
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "langpolicy")
+
+
+def _compiler() -> str | None:
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return name
+    return None
+
+
+def _build(source: bytes, compiler: str) -> Path:
+    """Compile once per source, flags, compiler and machine; written atomically."""
+    version = subprocess.run(
+        [compiler, "--version"], capture_output=True, text=True, check=False
+    ).stdout
+    key = hashlib.sha256(
+        b"\0".join(
+            [source, " ".join(FLAGS).encode(), version.encode(), platform.machine().encode()]
+        )
+    ).hexdigest()[:16]
+    target = cache_dir() / f"gru_kernel-{key}.so"
+    if target.is_file():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        src = Path(tmp) / "gru_kernel.c"
+        src.write_bytes(source)
+        lib = Path(tmp) / "gru_kernel.so"
+        done = subprocess.run(
+            [compiler, *FLAGS, "-o", str(lib), str(src), "-lm", *_vector_maths(compiler)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        if done.returncode != 0:
+            raise OSError(f"{compiler} failed on gru_kernel.c: {done.stderr.strip()[-2000:]}")
+        os.replace(lib, target)  # concurrent builders each write a whole file
+    return target
+
+
+def _vector_maths(compiler: str) -> list[str]:
+    """["-lmvec"] where the compiler links glibc's vector maths, else []."""
+    with tempfile.TemporaryDirectory() as tmp:
+        probe = Path(tmp) / "probe.c"
+        probe.write_text("int main(void) { return 0; }\n")
+        done = subprocess.run(
+            [compiler, str(probe), "-o", str(Path(tmp) / "probe"), "-lmvec"],
+            capture_output=True,
+            check=False,
+        )
+    return ["-lmvec"] if done.returncode == 0 else []
+
+
+@cache
+def kernel() -> ctypes.CDLL | None:
+    """The loaded library with gru_forward / gru_backward, or None (disabled, or no
+    compiler, or the build failed: then a warning says why)."""
+    if os.environ.get(DISABLE_ENV, "1") == "0":
+        return None
+    compiler = _compiler()
+    if compiler is None:
+        warnings.warn(
+            "no C compiler found: the controller GRU trains with the slower PyTorch loop",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return None
+    source = resources.files("langpolicy.policy").joinpath("gru_kernel.c").read_bytes()
+    try:
+        lib = ctypes.CDLL(str(_build(source, compiler)))
+    except OSError as err:
+        warnings.warn(
+            f"the compiled GRU is unavailable ({err}); training uses the PyTorch loop",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return None
+    ints = [ctypes.c_int] * 3
+    lib.gru_forward.argtypes = [*ints, *([FLOAT_P] * 8)]
+    lib.gru_backward.argtypes = [*ints, *([FLOAT_P] * 11)]
+    lib.gru_forward.restype = lib.gru_backward.restype = ctypes.c_int
+    return lib
