@@ -138,7 +138,9 @@ def test_the_cli_refuses_another_scale_naming_both(
 
 
 def test_the_shipped_scales() -> None:
-    assert set(SCALES) == {"small", "paper"}
+    assert set(SCALES) == {"small", "medium", "paper"}
+    medium = SCALES["medium"]
+    assert (medium.episodes, medium.policy_steps, medium.eval_episodes) == (4000, 12000, 100)
     assert (SMALL.episodes, SMALL.val_episodes, SMALL.eval_episodes) == (600, 60, 50)
     assert (SMALL.detector_scenes, SMALL.detector_steps, SMALL.policy_steps) == (1500, 1200, 3000)
     assert SMALL.conditions == ("normal",)

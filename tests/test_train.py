@@ -115,14 +115,12 @@ def test_state_noise_is_resumed_exactly_and_validated(tmp_path: Path) -> None:
         TrainConfig(state_noise_walk=-1.0)
 
 
-def test_loss_steps_and_word_swaps_are_resumed_exactly_and_validated(tmp_path: Path) -> None:
+def test_loss_steps_are_resumed_exactly_and_validated(tmp_path: Path) -> None:
     data = samples(10)
-    cfg = tiny(12, loss_steps=3, word_swap=0.2)
+    cfg = tiny(12, loss_steps=3)
     _assert_resume_is_exact_and_changes_training(cfg, data, tmp_path)
     with pytest.raises(ValueError, match="loss_steps must be an integer >= 0"):
         TrainConfig(loss_steps=-1)
-    with pytest.raises(ValueError, match="word_swap must be in"):
-        TrainConfig(word_swap=1.5)
 
 
 def test_snapshots_keep_the_policy_every_n_steps(tmp_path: Path) -> None:

@@ -87,8 +87,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         from langpolicy.errors import InvalidInputError
         from langpolicy.reproduce import reproduce
 
-        if args.budget_minutes:
-            raise InvalidInputError("--budget-minutes applies to table1|table2|table3 only")
+        for flag, value in (
+            ("--budget-minutes", args.budget_minutes),
+            ("--data", args.data),
+            ("--detector", args.detector),
+        ):
+            if value:
+                raise InvalidInputError(f"{flag} applies to table1|table2|table3 only")
         reproduce(args.out, args.scale, workers=args.workers, progress=not args.no_progress)
         return 0
     from langpolicy.reproduce.tables import reproduce_table
@@ -101,6 +106,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         results_dir=args.results,
         workers=args.workers,
         progress=not args.no_progress,
+        data=args.data,
+        detector=args.detector,
     )
     return 0
 
@@ -155,8 +162,9 @@ def add_pipeline_parsers(sub: Any) -> None:
     p.add_argument(
         "--scale",
         required=True,
-        choices=("small", "paper"),
-        help="small: ~1 h on 2 cores, normal condition only; paper: Table 1, every condition",
+        choices=("small", "medium", "paper"),
+        help="small: ~1 h on 2 cores, normal condition only; medium: the shipped policy's "
+        "sizes, 100 episodes per condition; paper: 5000 demonstrations, 200 episodes each",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="runs, data and detector")
     p.add_argument(
@@ -171,6 +179,19 @@ def add_pipeline_parsers(sub: Any) -> None:
         default="docs/results",
         metavar="DIR",
         help="tables: where tableN.md, .json and .png go (default: docs/results)",
+    )
+    p.add_argument(
+        "--data",
+        nargs=2,
+        default=None,
+        metavar=("TRAIN", "VAL"),
+        help="tables: train on these datasets instead of generating the scale's",
+    )
+    p.add_argument(
+        "--detector",
+        default=None,
+        metavar="PATH",
+        help="tables: evaluate with this detector instead of training the scale's",
     )
     p.add_argument("--workers", type=positive_int, default=2, metavar="K", help="processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -17,7 +17,7 @@ from torch.utils.data import DataLoader, Dataset
 from langpolicy.errors import InvalidInputError
 from langpolicy.overrides import coerce_override, split_override
 from langpolicy.policy import batch as K
-from langpolicy.policy.augment import StateNoise, draw_word_swaps, perturb_states
+from langpolicy.policy.augment import StateNoise, perturb_states
 from langpolicy.policy.checkpoint import load_policy, save_policy
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
@@ -60,10 +60,6 @@ class TrainConfig:
     in training (targets stay the expert's; langpolicy.policy.augment). 0: off."""
     state_noise_walk: float = 0.0
     """Std (rad) of the per-step increments of a random walk added on top. 0: off."""
-    word_swap: float = 0.0
-    """Probability that a word of a training sentence is shown as an unfamiliar vector
-    (langpolicy.policy.augment.draw_word_swaps), for robustness to words the training
-    sentences never used. 0: off."""
     loss_steps: int = 0
     """Evaluate the heads and the per-step losses at this many random steps per sequence
     (and their successors) instead of at all of them (0: all): an unbiased, cheaper
@@ -73,8 +69,6 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         StateNoise(self.state_noise, self.state_noise_walk)  # validates both
-        if not 0.0 <= self.word_swap < 1.0:
-            raise InvalidInputError(f"word_swap must be in [0, 1), got {self.word_swap!r}")
         if isinstance(self.loss_steps, bool) or self.loss_steps < 0:
             raise InvalidInputError(
                 f"loss_steps must be an integer >= 0 (0: every step), got {self.loss_steps!r}"
@@ -245,11 +239,6 @@ class Trainer:
         noise = StateNoise(self.cfg.state_noise, self.cfg.state_noise_walk)
         if noise.active:  # drawn from the data generator, so --resume repeats it exactly
             batch[K.OBSERVED_STATES] = perturb_states(batch[K.STATES], noise, self._gen)
-        if self.cfg.word_swap > 0:
-            table = self.policy.words.embedding.weight.detach()
-            batch[K.WORD_SWAP_MASK], batch[K.WORD_SWAP] = draw_word_swaps(
-                batch[K.WORD_IDS], table, self.cfg.word_swap, self._gen
-            )
         if self.cfg.loss_steps > 0:
             batch[K.LOSS_STEPS] = sample_loss_steps(batch[K.LENGTH], self.cfg.loss_steps, self._gen)
         return batch

@@ -1,5 +1,5 @@
-"""Training augmentations: state noise moves only the observed joints, seeded, the model's
-targets staying the expert's; word swaps hit real words only, with word-like vectors."""
+"""State-noise augmentation: only the observed joints move, seeded, and the model's
+targets stay the expert's."""
 
 from __future__ import annotations
 
@@ -59,37 +59,3 @@ def test_the_model_sees_observed_states_but_fits_the_expert(variant: str) -> Non
         assert float(policy(noisy)[0]) != pytest.approx(float(loss_plain), rel=1e-6)
     with pytest.raises(InvalidInputError, match="must match states"):
         policy({**batch, K.OBSERVED_STATES: batch[K.STATES][:, :5]})
-
-
-def test_word_swaps_hit_real_words_at_the_rate_asked_with_word_like_vectors() -> None:
-    from langpolicy.policy.augment import draw_word_swaps
-
-    g = torch.Generator().manual_seed(0)
-    table = torch.cat([torch.zeros(1, 8), torch.randn(40, 8) * 0.5 + 2.0])  # row 0: padding
-    ids = torch.randint(1, 41, (200, 15), generator=g)
-    ids[:, 10:] = 0  # padding
-    mask, vectors = draw_word_swaps(ids, table, 0.2, torch.Generator().manual_seed(1))
-    assert mask.shape == ids.shape and vectors.shape == (200, 15, 8)
-    assert not bool(mask[:, 10:].any())  # padding is never swapped
-    assert float(mask[:, :10].float().mean()) == pytest.approx(0.2, abs=0.03)
-    drawn = vectors[mask]  # (N, 8): the table's mean and spread, not any of its rows
-    assert torch.allclose(drawn.mean(0), table[1:].mean(0), atol=0.15)
-    assert float(drawn.std(0).mean()) == pytest.approx(float(table[1:].std(0).mean()), rel=0.2)
-    again = draw_word_swaps(ids, table, 0.2, torch.Generator().manual_seed(1))
-    assert torch.equal(again[0], mask) and torch.equal(again[1], vectors)
-    with pytest.raises(ValueError, match="word swap probability must be in"):
-        draw_word_swaps(ids, table, 1.0, g)
-
-
-def test_swapped_words_replace_exactly_the_masked_positions() -> None:
-    from langpolicy.policy import batch as K
-    from langpolicy.policy.augment import swapped_words
-
-    words = torch.zeros(2, 3, 4)
-    mask = torch.tensor([[True, False, False], [False, False, True]])
-    batch = {K.WORD_SWAP_MASK: mask, K.WORD_SWAP: torch.ones(2, 3, 4)}
-    out = swapped_words(batch, words)
-    assert torch.equal(out[mask], torch.ones(2, 4)) and torch.equal(out[~mask], torch.zeros(4, 4))
-    assert swapped_words({}, words) is words
-    with pytest.raises(ValueError, match="must match the word vectors"):
-        swapped_words({**batch, K.WORD_SWAP: torch.ones(2, 3, 5)}, words)

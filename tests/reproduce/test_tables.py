@@ -74,6 +74,7 @@ class Fakes:
         monkeypatch.setattr(tables, "stage_data", lambda *a: None)
         monkeypatch.setattr(tables, "stage_detector", lambda *a: detector)
         monkeypatch.setattr(runs, "data_digest", lambda roots: self.digest)
+        monkeypatch.setattr(runs, "dataset_episodes", lambda roots: TINY.episodes)
         monkeypatch.setattr(train_module, "load_samples", lambda dirs, split, c: _samples(split))
         monkeypatch.setattr(evaluate_module, "evaluate_seeds", self.evaluate)
         original = train_module.Trainer.__init__
@@ -179,11 +180,37 @@ def test_other_data_or_another_budget_is_another_run(fakes: Fakes, tmp_path: Pat
     assert spec.key("a") != replace(spec, policy=PolicyConfig(variant="ff-step")).key("a")
 
 
+def test_given_data_and_detector_replace_the_generated_ones(
+    fakes: Fakes, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def must_not_run(*a: Any) -> None:
+        raise AssertionError("a stage ran although its output was given")
+
+    monkeypatch.setattr(tables, "stage_data", must_not_run)
+    monkeypatch.setattr(tables, "stage_detector", must_not_run)
+    train, val = tmp_path / "mine" / "train", tmp_path / "mine" / "val"
+    for d in (train, val):
+        d.mkdir(parents=True)
+        (d / "manifest.json").write_text("{}")
+    detector = tmp_path / "mine" / "detector.safetensors"
+    detector.write_bytes(b"my detector")
+    result = _run("table3", tmp_path, data=[train, val], detector=detector)
+    assert result.results["data"] == {"train": [str(train)], "val": [str(val)]}
+    assert result.results["detector"] == str(detector)
+    assert "given datasets" in result.markdown and f"Detector: {detector}" in result.markdown
+    with pytest.raises(ValueError, match="is not a dataset"):
+        _run("table3", tmp_path, data=[train, tmp_path / "nowhere"], detector=detector)
+    with pytest.raises(ValueError, match="is not a file"):
+        _run("table3", tmp_path, data=[train, val], detector=tmp_path / "none.safetensors")
+
+
 def test_a_dataset_size_row_trains_on_the_first_episodes(fakes: Fakes, tmp_path: Path) -> None:
     row = Row("data-20000", "Dataset size 20,000", samples=20_000)
-    assert row.episodes(TINY) == 2 and row.episodes(replace(TINY, episodes=20_000)) == 10_000
-    assert Row("ours", "Our model").episodes(TINY) is None
-    spec = runs.TrainSpec(row.policy_config(TINY.policy or PolicyConfig()), 2, row.episodes(TINY))
+    assert row.episodes(TINY.episodes) == 2 and row.episodes(20_000) == 10_000
+    assert Row("ours", "Our model").episodes(TINY.episodes) is None
+    spec = runs.TrainSpec(
+        row.policy_config(TINY.policy or PolicyConfig()), 2, row.episodes(TINY.episodes)
+    )
     done = runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None)
     assert done["episodes"] == 2 and done["samples"] == 4 and done["stopped_by"] == "steps"
     assert done["step"] == 2
@@ -279,6 +306,10 @@ def test_the_cli_takes_a_table_a_budget_and_a_results_directory(
     assert "minutes >= 0" in capsys.readouterr().err
     assert main(["reproduce", "--scale", "small", "--out", "o", "--budget-minutes", "5"]) == 2
     assert "--budget-minutes applies to table1|table2|table3" in capsys.readouterr().err
+    assert main([*argv, "--data", "tr", "va", "--detector", "d.safetensors"]) == 0
+    assert seen["kw"]["data"] == ["tr", "va"] and seen["kw"]["detector"] == "d.safetensors"
+    assert main(["reproduce", "--scale", "small", "--out", "o", "--detector", "d"]) == 2
+    assert "--detector applies to table1|table2|table3" in capsys.readouterr().err
 
 
 def test_an_unknown_table_or_a_bad_budget_is_refused(tmp_path: Path) -> None:

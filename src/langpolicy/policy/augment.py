@@ -1,5 +1,4 @@
-"""Training augmentations: slightly wrong states for the controller, unfamiliar words for
-the sentence encoder."""
+"""State-noise augmentation: training shows the controller slightly wrong states."""
 
 from __future__ import annotations
 
@@ -75,41 +74,3 @@ def observed_states(
             f"observed_states {tuple(obs.shape)} must match states {tuple(batch[K.STATES].shape)}"
         )
     return normalizer(smooth_gripper(obs, gripper_smoothing))
-
-
-def draw_word_swaps(
-    word_ids: torch.Tensor, table: torch.Tensor, p: float, generator: torch.Generator
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Word-swap augmentation: each real word (id > 0) is, with probability p, shown as an
-    unfamiliar word instead: a vector drawn from a Gaussian with the mean and covariance of
-    the table's rows (1..V), so it looks like a word vector but is none the model knows.
-
-    word_ids (B, L) long, table (V + 1, d) -> (swap mask (B, L) bool, vectors (B, L, d)).
-    Held-out synonyms reach the policy as such vectors; seeing some in training, where the
-    labels do not change, teaches the sentence encoder and the controller to shrug them off
-    where the rest of the sentence says what to do.
-    """
-    if not 0.0 <= p < 1.0:
-        raise InvalidInputError(f"word swap probability must be in [0, 1), got {p}")
-    rows = table[1:]  # (V, d)
-    mean = rows.mean(0)
-    centred = (rows - mean) / max(rows.shape[0] - 1, 1) ** 0.5  # (V, d): cov = c^T c
-    b, n = word_ids.shape
-    swap = (torch.rand(b, n, generator=generator) < p) & (word_ids > 0)
-    z = torch.randn(b, n, rows.shape[0], generator=generator)  # (B, L, V)
-    return swap, mean + z @ centred
-
-
-def swapped_words(batch: dict[str, torch.Tensor], words: torch.Tensor) -> torch.Tensor:
-    """The word vectors the sentence encoder is given: `words` (B, L, d) with the batch's
-    WORD_SWAP vectors where WORD_SWAP_MASK is set (training), else unchanged."""
-    if K.WORD_SWAP_MASK not in batch:
-        return words
-    mask = batch[K.WORD_SWAP_MASK]
-    vectors = batch[K.WORD_SWAP]
-    if vectors.shape != words.shape or mask.shape != words.shape[:2]:
-        raise InvalidInputError(
-            f"word swaps {tuple(vectors.shape)} / mask {tuple(mask.shape)} must match the "
-            f"word vectors {tuple(words.shape)}"
-        )
-    return torch.where(mask.unsqueeze(-1), vectors.to(words.dtype), words)

@@ -14,10 +14,6 @@ COMMANDS: Final[str] = "commands"  # (B, T, 7) float: the expert's command after
 OBSERVED_STATES: Final[str] = "observed_states"
 """(B, T, 7) float, optional: the states the controller is given, where training perturbs
 them (langpolicy.policy.augment); targets always come from STATES / COMMANDS."""
-WORD_SWAP_MASK: Final[str] = "word_swap_mask"
-"""(B, L) bool, optional (training): words shown as an unfamiliar vector (WORD_SWAP)."""
-WORD_SWAP: Final[str] = "word_swap"
-"""(B, L, d) float, optional: those vectors (langpolicy.policy.augment.draw_word_swaps)."""
 LOSS_STEPS: Final[str] = "loss_steps"
 """(B, K) long, optional (training): the time steps t (each with a successor t + 1) at which
 the heads and the losses are evaluated, a random subset drawn by the trainer

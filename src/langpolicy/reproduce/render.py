@@ -96,14 +96,22 @@ def _notes(results: dict[str, Any]) -> list[str]:
         f"{b['steps']} steps" + (f" or {b['minutes']:g} min" if b["minutes"] else "")
         + f", batch {b['batch_size']}, lr {b['lr']:g} (cosine), the same for every row"
     )  # fmt: skip
+    given = results.get("data")
+    source = (
+        f"given datasets {', '.join(given['train'])} (training) and "
+        f"{', '.join(given['val'])} (validation)"
+        if given
+        else f"scale {s['name']!r}, {s['episodes']} training demonstrations "
+        f"({2 * s['episodes']} samples), {s['val_episodes']} validation"
+    )
+    detector = results.get("detector")
     notes = [
         f"* Training budget per row: {budget}; rows stopped by the wall-clock budget say "
         "so in the last column. A row's run is cached under DIR/runs/<hash of its config "
         "and data>, so rows that train the same model share it.",
-        f"* Data: scale {s['name']!r}, {s['episodes']} training demonstrations "
-        f"({2 * s['episodes']} samples), {s['val_episodes']} validation; the dataset-size "
-        "rows take the first N episodes, N = the paper's share of its 20,000 demonstrations "
-        "applied to ours (exact at 20,000).",
+        f"* Data: {source}; the dataset-size rows take the first N episodes, N = the "
+        "paper's share of its 20,000 demonstrations applied to ours (exact at 20,000).",
+        *([f"* Detector: {detector}."] if detector else []),
         f"* Evaluation: {e['episodes']} episodes per row on test seeds from {e['seed']} "
         "(the same for every row), seeds whose expert fails skipped; perception as the row "
         "says (default: the detector). GT: the policy is fed the demonstration's states; "

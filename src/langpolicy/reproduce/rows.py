@@ -8,7 +8,7 @@ from typing import Any, Final
 from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.reproduce.paper import PAPER_EPISODES, PAPER_LABELS
-from langpolicy.reproduce.scale import CONDITIONS, ReproduceScale
+from langpolicy.reproduce.scale import CONDITIONS
 
 
 @dataclass(frozen=True)
@@ -42,12 +42,12 @@ class Row:
     def policy_config(self, base: PolicyConfig) -> PolicyConfig:
         return replace(base, variant=self.variant, **dict(self.policy))
 
-    def episodes(self, scale: ReproduceScale) -> int | None:
-        """The first N training episodes this row trains on: the paper's share of its
-        20,000 applied to the scale's training set (exact at 20,000 episodes); None: all."""
+    def episodes(self, total: int) -> int | None:
+        """The first N of the `total` training episodes this row trains on: the paper's
+        share of its 20,000 (exact at 20,000 episodes); None: all."""
         if self.samples is None:
             return None
-        return max(1, round(scale.episodes * self.samples / (2 * PAPER_EPISODES)))
+        return max(1, round(total * self.samples / (2 * PAPER_EPISODES)))
 
 
 @dataclass(frozen=True)

@@ -69,6 +69,13 @@ def data_digest(roots: Sequence[Path]) -> str:
     return h.hexdigest()
 
 
+def dataset_episodes(roots: Sequence[Path]) -> int:
+    """Episodes in the datasets (their manifests' used chunks)."""
+    from langpolicy.data.manifest import load_manifest
+
+    return sum(int(e["episodes_used"]) for r in roots for e in load_manifest(Path(r))["used"])
+
+
 def file_digest(path: Path | None) -> str | None:
     if path is None:
         return None

@@ -39,6 +39,8 @@ class ReproduceScale:
       on 1500 scenes, the policy trained 3000 steps, 50 evaluation episodes in the normal
       condition only. Meant to run the whole pipeline in about an hour on 2 cores: a check
       that everything works end to end, not the paper's numbers.
+    * ``medium``: the shipped policy's 4000 demonstrations and 12000 steps, 100 evaluation
+      episodes per condition; meant for the tables on given data and detector.
     * ``paper``: 5000 training and 150 validation demonstrations, a detector trained 3500
       steps on 6000 scenes, the policy trained 20000 steps, 200 evaluation episodes in each
       of the four conditions (normal, held-out illumination, held-out words, push): the
@@ -128,6 +130,19 @@ SMALL: Final[ReproduceScale] = ReproduceScale(
     policy=SHIPPED_RECIPE,
 )
 """The whole pipeline in about an hour on 2 cores (normal condition only)."""
+MEDIUM: Final[ReproduceScale] = ReproduceScale(
+    name="medium",
+    episodes=4000,
+    val_episodes=150,
+    detector_scenes=6000,
+    detector_steps=3000,
+    policy_steps=12_000,
+    eval_episodes=100,
+    policy=SHIPPED_RECIPE,
+)
+"""The shipped policy's sizes (4000 demonstrations, 12000 steps), 100 episodes per condition:
+for the tables on the shipped data and detector (`reproduce tableN --data TRAIN VAL
+--detector PATH`); from scratch, the data and detector stages take several hours."""
 PAPER: Final[ReproduceScale] = ReproduceScale(
     name="paper",
     episodes=5000,
@@ -139,7 +154,7 @@ PAPER: Final[ReproduceScale] = ReproduceScale(
     policy=SHIPPED_RECIPE,
 )
 """The paper's Table 1: every condition, 200 episodes each."""
-SCALES: Final[dict[str, ReproduceScale]] = {s.name: s for s in (SMALL, PAPER)}
+SCALES: Final[dict[str, ReproduceScale]] = {s.name: s for s in (SMALL, MEDIUM, PAPER)}
 
 
 def check_scale(out: Path, scale: ReproduceScale) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -95,9 +96,28 @@ def write_table(results: dict[str, Any], directory: str | Path) -> dict[str, Pat
     return paths
 
 
-def _row_run(row: Row, scale: ReproduceScale, budget: float) -> runs.TrainSpec:
+def _row_run(row: Row, scale: ReproduceScale, budget: float, episodes: int) -> runs.TrainSpec:
     base = scale.policy if scale.policy is not None else PolicyConfig()
-    return runs.TrainSpec(row.policy_config(base), scale.policy_steps, row.episodes(scale), budget)
+    return runs.TrainSpec(
+        row.policy_config(base), scale.policy_steps, row.episodes(episodes), budget
+    )
+
+
+def _given(
+    data: Sequence[str | Path] | None, detector: str | Path | None
+) -> tuple[tuple[list[Path], list[Path]] | None, Path | None]:
+    """Check --data TRAIN VAL and --detector PATH, the user's own data and detector."""
+    dirs = None
+    if data is not None:
+        if len(data) != 2:
+            raise InvalidInputError(f"data must be two directories (train, val), got {data!r}")
+        for d in data:
+            if not (Path(d) / "manifest.json").is_file():
+                raise InvalidInputError(f"--data {d} is not a dataset (no manifest.json)")
+        dirs = [Path(data[0])], [Path(data[1])]
+    if detector is not None and not Path(detector).is_file():
+        raise InvalidInputError(f"--detector {detector} is not a file")
+    return dirs, None if detector is None else Path(detector)
 
 
 def reproduce_table(
@@ -110,11 +130,19 @@ def reproduce_table(
     workers: int = 2,
     progress: bool = True,
     log: runs.Log = log_line,
+    data: Sequence[str | Path] | None = None,
+    detector: str | Path | None = None,
 ) -> TableResult:
     """Run (or continue) one table into `out` (sharing its data and detector with the
     pipeline); every row is trained under the same budget (`scale.policy_steps` steps and,
     if > 0, `budget_minutes` of wall clock) and evaluated on the same test seeds. The table
-    is rewritten to `results_dir` after every row, so it lands as it fills."""
+    is rewritten to `results_dir` after every row, so it lands as it fills.
+
+    `data` (train and validation dataset directories) and `detector` (a checkpoint) replace
+    the scale's own generated data and trained detector: the scale then sets the training
+    steps and the evaluation only. Runs are keyed by the data's digest, evaluations by the
+    detector's, so nothing trained on other data is reused.
+    """
     spec = table_spec(table)
     if isinstance(scale, str):
         if scale not in SCALES:
@@ -130,18 +158,30 @@ def reproduce_table(
     check_scale(root, scale)
     t0 = time.perf_counter()
     log(f"reproduce {table}: scale {scale.name!r} into {root}, {len(spec.rows)} rows")
+    given_dirs, given_detector = _given(data, detector)
     st = Stages(log, TABLE_STAGES)
-    stage_data(root, scale, workers, progress, st)
+    if given_dirs is None:
+        stage_data(root, scale, workers, progress, st)
+        dirs = [root / "data" / "train"], [root / "data" / "val"]
+    else:
+        st.skip("data", f"given: {given_dirs[0][0]} and {given_dirs[1][0]}")
+        dirs = given_dirs
     needs_detector = any(r.evaluation.perception == "detector" for r in spec.rows)
-    detector = stage_detector(root, scale, workers, st) if needs_detector else None
-    dirs = [root / "data" / "train"], [root / "data" / "val"]
+    use_detector = given_detector
+    if given_detector is not None:
+        st.skip("detector", f"given: {given_detector}")
+    elif needs_detector:
+        use_detector = stage_detector(root, scale, workers, st)
     digest = runs.data_digest([*dirs[0], *dirs[1]])
+    n_train = runs.dataset_episodes(dirs[0])
     results = _skeleton(spec, scale, budget_minutes)
+    results["data"] = {"train": [str(d) for d in dirs[0]], "val": [str(d) for d in dirs[1]]}
+    results["detector"] = None if use_detector is None else str(use_detector)
     status: dict[str, str] = {}
     paths = write_table(results, results_dir)  # every row pending
     with st.run("rows", f"{len(spec.rows)} rows"):
         for i, row in enumerate(spec.rows):
-            tspec = _row_run(row, scale, budget_minutes)
+            tspec = _row_run(row, scale, budget_minutes, n_train)
             key = tspec.key(digest)
             run = root / "runs" / key
             tag = f"  {table} [{i + 1}/{len(spec.rows)}] {row.label}"
@@ -149,7 +189,7 @@ def reproduce_table(
             log(f"{tag}: {'trained already' if cached else 'training'} (run {key})")
             done = runs.train_run(run, tspec, digest, *dirs, log)
             metrics, was = runs.evaluate_run(
-                run, row.evaluation, scale.eval_episodes, detector, workers, progress
+                run, row.evaluation, scale.eval_episodes, use_detector, workers, progress
             )
             status[row.key] = (
                 "cached" if cached and was else "trained" if not cached else "evaluated"

@@ -11,7 +11,7 @@ from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.attention import SemanticModel
-from langpolicy.policy.augment import observed_states, swapped_words
+from langpolicy.policy.augment import observed_states
 from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
@@ -101,7 +101,7 @@ class FFStepPolicy(PolicyModule):
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """Teacher-forced loss over a batch (see policy.batch for the keys and shapes)."""
-        words = swapped_words(batch, self.words(batch[K.WORD_IDS]))  # (B, L, d)
+        words = self.words(batch[K.WORD_IDS])  # (B, L, d)
         e, attn, logits = self.semantic(
             words,
             batch[K.WORD_MASK],
