@@ -1,11 +1,14 @@
 """Training throughput of the full policy: sequences/s for forward + backward + Adam.
 
 350-step sequences (the reference's cap), MiniLM-sized word vectors (384-d), 6 candidates,
-the shipped recipe (its model settings, state noise and loss steps), the same with the
-losses at every step, and the paper's sizes; each with the compiled GRU recurrence and, for
-comparison, with nn.GRU. Prints a table, writes benchmarks/results/train_speed.json, ends
-with `train_sequences_per_s: X` (the shipped recipe at the batch size that trained it, with
-the compiled recurrence where this machine has a C compiler).
+three recipes: "loss-steps" (the shipped model settings and state noise, heads and losses at
+16 random steps per sequence: what `langpolicy reproduce` trains every row with),
+"all-steps" (the same with the losses at every step, as the shipped policy was trained) and
+"paper" (the paper's sizes); each with the compiled GRU recurrence and, for comparison, with
+nn.GRU. Prints a table, writes benchmarks/results/train_speed.json, ends with
+`train_sequences_per_s: X` (the loss-steps recipe at the shipped policy's batch size, with
+the compiled recurrence where this machine has a C compiler) and
+`train_sequences_per_s_all_steps: X`.
 """
 
 from __future__ import annotations
@@ -89,7 +92,7 @@ def measure(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--seconds", type=float, default=8.0)
+    parser.add_argument("--seconds", type=float, default=4.0)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", default="benchmarks/results/train_speed.json")
     args = parser.parse_args()
@@ -98,7 +101,7 @@ def main() -> None:
     shipped = StateNoise(*SHIPPED_STATE_NOISE)
     kernel = gru_native.kernel() is not None
     recipes = {
-        "shipped": (SHIPPED_RECIPE, shipped, SHIPPED_LOSS_STEPS),
+        "loss-steps": (SHIPPED_RECIPE, shipped, SHIPPED_LOSS_STEPS),
         "all-steps": (SHIPPED_RECIPE, shipped, 0),
         "paper": (PolicyConfig(), StateNoise(), 0),
     }
@@ -128,12 +131,20 @@ def main() -> None:
             indent=2,
         )
     )
-    best = next(
-        r
-        for r in rows
-        if r["batch"] == used and r["recipe"] == "shipped" and (r["gru"] == "compiled") == kernel
-    )
-    print(f"train_sequences_per_s: {best['sequences_per_s']:.0f}")
+
+    def headline(recipe: str) -> float:
+        return float(
+            next(
+                r["sequences_per_s"]
+                for r in rows
+                if r["batch"] == used
+                and r["recipe"] == recipe
+                and (r["gru"] == "compiled") == kernel
+            )
+        )
+
+    print(f"train_sequences_per_s: {headline('loss-steps'):.0f}")
+    print(f"train_sequences_per_s_all_steps: {headline('all-steps'):.0f}")
 
 
 if __name__ == "__main__":

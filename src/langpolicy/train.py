@@ -155,8 +155,10 @@ class Trainer:
         glove_path: str | None = None,
         log: Callable[[str], None] = print,
         extra: dict[str, Any] | None = None,
+        progress: bool = True,
     ) -> None:
         self.cfg, self.train_set, self.val_set = cfg, train, validation
+        self.progress = progress
         self.extra = dict(extra or {})
         self.out = Path(out)
         self.log = log
@@ -274,7 +276,9 @@ class Trainer:
         torch.set_num_threads(cfg.threads)
         writer = SummaryWriter(str(self.out / "tb"))
         start = time.perf_counter()
-        bar = tqdm(total=cfg.steps, initial=self.step, desc="train", unit="step")
+        bar = tqdm(
+            total=cfg.steps, initial=self.step, desc="train", unit="step", disable=not self.progress
+        )
         self.policy.train()
         info: dict[str, float] = {}
         stop = cfg.steps if until is None else min(until, cfg.steps)

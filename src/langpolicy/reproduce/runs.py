@@ -14,7 +14,13 @@ from typing import Any, Final
 
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.reproduce.rows import EvalSpec
-from langpolicy.reproduce.scale import CONDITIONS, EVAL_SEED, SHIPPED_STATE_NOISE, ReproduceError
+from langpolicy.reproduce.scale import (
+    CONDITIONS,
+    EVAL_SEED,
+    SHIPPED_LOSS_STEPS,
+    SHIPPED_STATE_NOISE,
+    ReproduceError,
+)
 
 RUNS_VERSION: Final[int] = 1
 """Part of every run's hash: bump it when what a run means changes."""
@@ -40,6 +46,7 @@ class TrainSpec:
             policy=self.policy,
             state_noise=SHIPPED_STATE_NOISE[0],
             state_noise_walk=SHIPPED_STATE_NOISE[1],
+            loss_steps=SHIPPED_LOSS_STEPS,
         )
 
     def payload(self, data: str) -> dict[str, Any]:
@@ -122,6 +129,7 @@ def train_run(
     train_dirs: Sequence[Path],
     val_dirs: Sequence[Path],
     log: Log,
+    progress: bool = True,
 ) -> dict[str, Any]:
     """Train (or continue) the run to `spec.steps` or its budget; returns done.json.
 
@@ -141,7 +149,7 @@ def train_run(
     val = load_samples(val_dirs, "validation", cfg.candidates)
     extra = {"data": [str(Path(d).resolve()) for d in train_dirs], "run": run.name, **limits}
     out = run / "train"
-    trainer = Trainer(cfg, subset, val or None, out, log=log, extra=extra)
+    trainer = Trainer(cfg, subset, val or None, out, log=log, extra=extra, progress=progress)
     if (out / "last.safetensors").is_file() and (out / "state.pt").is_file():
         trainer.resume()
     used = float((_read(run / "budget.json") or {}).get("used_s", 0.0))

@@ -115,8 +115,10 @@ SHIPPED_STATE_NOISE: Final[tuple[float, float]] = (0.02, 0.002)
 (docs/policy.md): every pipeline run and table row trains with them, so rows compare."""
 
 SHIPPED_LOSS_STEPS: Final[int] = 16
-"""The shipped policy's TrainConfig.loss_steps: its heads and losses at 16 random steps per
-sequence (and their successors); every pipeline run and table row trains with it."""
+"""TrainConfig.loss_steps of every pipeline run and table row: the heads and losses at 16
+random steps per sequence (and their successors), 2x faster training. On 100 validation
+scenes it matched the all-steps recipe (seq 0.62 against 0.61; docs/policy.md); the
+shipped policy itself was trained on all steps."""
 
 SMALL: Final[ReproduceScale] = ReproduceScale(
     name="small",

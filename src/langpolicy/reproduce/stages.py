@@ -15,6 +15,7 @@ from langpolicy.errors import LangPolicyError
 from langpolicy.reproduce.scale import (
     CONDITIONS,
     EVAL_SEED,
+    SHIPPED_LOSS_STEPS,
     SHIPPED_STATE_NOISE,
     TRAIN_SEED,
     VAL_SEED,
@@ -176,6 +177,7 @@ def stage_policy(out: Path, scale: ReproduceScale, st: Stages) -> Path:
         steps=scale.policy_steps,
         state_noise=SHIPPED_STATE_NOISE[0],
         state_noise_walk=SHIPPED_STATE_NOISE[1],
+        loss_steps=SHIPPED_LOSS_STEPS,
     )
     if scale.policy is not None:
         cfg = replace(cfg, policy=scale.policy)

@@ -187,7 +187,7 @@ def reproduce_table(
             tag = f"  {table} [{i + 1}/{len(spec.rows)}] {row.label}"
             cached = runs.trained(run) is not None
             log(f"{tag}: {'trained already' if cached else 'training'} (run {key})")
-            done = runs.train_run(run, tspec, digest, *dirs, log)
+            done = runs.train_run(run, tspec, digest, *dirs, log, progress=progress)
             metrics, was = runs.evaluate_run(
                 run, row.evaluation, scale.eval_episodes, use_detector, workers, progress
             )
