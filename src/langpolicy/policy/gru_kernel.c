@@ -5,11 +5,11 @@
  *   r   = sigmoid(gi_r + gh_r), z = sigmoid(gi_z + gh_z)
  *   n   = tanh(gi_n + r * gh_n)
  *   h_t = n + z * (h_{t-1} - n)
- * gi = W_ih x_t + b_ih is computed by PyTorch for all steps at once, and the weight
- * gradients from the d_gh this file writes, so only the sequential part lives here.
- * Compiled on first use by langpolicy.policy.gru_native; no Python API.
+ * gi = W_ih x_t + b_ih (and its gradient) is PyTorch's, for all steps at once; this file
+ * holds the sequential part: the forward loop, and the backward loop with dL/dgi, dL/dh0,
+ * dL/dW_hh and dL/db_hh. Compiled on first use by langpolicy.policy.gru_native; no Python
+ * API, no threads (deterministic).
  */
-#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -34,8 +34,6 @@ static inline float sigm(float x) { return 1.0f / (1.0f + exp_(-x)); }
 /* tanh through the same exp */
 static inline float tanh_(float x) { return 2.0f * sigm(2.0f * x) - 1.0f; }
 
-/* gi (T,B,3H), h0 (B,H), w (3H,H), bh (3H) -> out, n, ghn (T,B,H), rz (T,B,2H).
- * Returns 0, or -1 if memory ran out. */
 /* A block of R rows of gh = b_hh + h_prev W_hh^T, all 3H = 16 NV columns held in vector
  * registers while k runs over the hidden units (a GEMM micro-kernel; NV and R constant at
  * each call site, so the loops unroll). */
