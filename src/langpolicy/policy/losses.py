@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
+from langpolicy.errors import InvalidInputError
+
 
 @dataclass(frozen=True)
 class LossWeights:
@@ -42,7 +44,7 @@ def sample_loss_steps(length: torch.Tensor, k: int, generator: torch.Generator) 
     """K time steps per sequence, uniform over those with a successor (0 .. T_b - 2; 0 for
     a one-step sequence, whose weight is then 0): length (B,) -> (B, K) long."""
     if k < 1:
-        raise ValueError(f"k must be >= 1, got {k}")
+        raise InvalidInputError(f"k must be >= 1, got {k}")
     span = (length - 1).clamp(min=1).to(torch.float64).unsqueeze(1)  # (B, 1)
     u = torch.rand(length.shape[0], k, generator=generator, dtype=torch.float64)
     return (u * span).floor().long().clamp(max=(length - 2).clamp(min=0).unsqueeze(1))

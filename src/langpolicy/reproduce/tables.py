@@ -155,10 +155,10 @@ def reproduce_table(
     root = Path(out)
     if root.exists() and not root.is_dir():
         raise InvalidInputError(f"--out {root} exists and is not a directory")
+    given_dirs, given_detector = _given(data, detector)  # before anything is written
     check_scale(root, scale)
     t0 = time.perf_counter()
     log(f"reproduce {table}: scale {scale.name!r} into {root}, {len(spec.rows)} rows")
-    given_dirs, given_detector = _given(data, detector)
     st = Stages(log, TABLE_STAGES)
     if given_dirs is None:
         stage_data(root, scale, workers, progress, st)
