@@ -27,3 +27,13 @@ def test_a_value_of_the_wrong_type_is_a_clear_error_in_both_configs() -> None:
         TrainConfig().with_overrides(["=3"])
     cfg = TrainConfig().with_overrides(["policy.target=commands", "steps=5"])
     assert cfg.policy.target == "commands" and cfg.steps == 5
+
+
+def test_a_loss_weight_is_set_by_policy_loss_name_and_checked() -> None:
+    cfg = TrainConfig().with_overrides(["policy.loss.phase=0.1", "policy.loss.delta=0"])
+    assert cfg.policy.loss.phase == 0.1 and cfg.policy.loss.delta == 0.0
+    assert cfg.policy.loss.trajectory == 5.0  # the others keep the paper's values
+    with pytest.raises(InvalidInputError, match="unknown loss weight 'policy.loss.phi'.*phase"):
+        TrainConfig().with_overrides(["policy.loss.phi=1"])
+    with pytest.raises(InvalidInputError, match="loss weight phase must be >= 0, got -1.0"):
+        TrainConfig().with_overrides(["policy.loss.phase=-1"])

@@ -21,7 +21,7 @@ from langpolicy.policy.augment import StateNoise, perturb_states
 from langpolicy.policy.checkpoint import load_policy, save_policy
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
-from langpolicy.policy.losses import sample_loss_steps
+from langpolicy.policy.losses import LossWeights, sample_loss_steps
 from langpolicy.policy.variants import build_policy
 from langpolicy.weights import load_state, save_state
 
@@ -86,13 +86,16 @@ class TrainConfig:
         cfg = self
         for pair in pairs:
             key, raw = split_override(pair)
+            if key.startswith("policy.loss."):
+                cfg = replace(cfg, policy=replace(cfg.policy, loss=_loss_override(cfg, key, raw)))
+                continue
             target = cfg.policy if key.startswith("policy.") else cfg
             name = key.removeprefix("policy.")
             valid = {f.name: f for f in fields(target)}
             if name not in valid or name in ("policy", "loss"):
                 raise InvalidInputError(
                     f"unknown setting {key!r}; valid: {', '.join(sorted(valid))} "
-                    f"(model settings take the prefix policy.)"
+                    f"(model settings take the prefix policy., loss weights policy.loss.)"
                 )
             value = coerce_override(key, getattr(target, name), raw)
             if target is cfg.policy:
@@ -103,6 +106,16 @@ class TrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def _loss_override(cfg: TrainConfig, key: str, raw: str) -> LossWeights:
+    """`policy.loss.NAME=VALUE`: one of the five loss weights (a_a, a_t, a_phi, a_w, a_delta)."""
+    loss = cfg.policy.loss
+    name = key.removeprefix("policy.loss.")
+    valid = [f.name for f in fields(loss)]
+    if name not in valid:
+        raise InvalidInputError(f"unknown loss weight {key!r}; valid: {', '.join(valid)}")
+    return replace(loss, **{name: coerce_override(key, getattr(loss, name), raw)})
 
 
 def collate(samples: Sequence[Sample], words: WordTable) -> dict[str, torch.Tensor]:

@@ -20,6 +20,12 @@ class LossWeights:
     weights: float = 50.0
     delta: float = 14.0
 
+    def __post_init__(self) -> None:
+        for name in ("attention", "trajectory", "phase", "weights", "delta"):
+            value = getattr(self, name)
+            if not value >= 0:  # also refuses NaN
+                raise InvalidInputError(f"loss weight {name} must be >= 0, got {value!r}")
+
 
 def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean squared error over the entries where mask is True (mask broadcasts over the
