@@ -33,7 +33,7 @@ def test_a_loss_weight_is_set_by_policy_loss_name_and_checked() -> None:
     cfg = TrainConfig().with_overrides(["policy.loss.phase=0.1", "policy.loss.delta=0"])
     assert cfg.policy.loss.phase == 0.1 and cfg.policy.loss.delta == 0.0
     assert cfg.policy.loss.trajectory == 5.0  # the others keep the paper's values
-    with pytest.raises(InvalidInputError, match="unknown loss weight 'policy.loss.phi'.*phase"):
+    with pytest.raises(InvalidInputError, match=r"unknown loss weight 'policy\.loss\.phi'.*phase"):
         TrainConfig().with_overrides(["policy.loss.phi=1"])
-    with pytest.raises(InvalidInputError, match="loss weight phase must be >= 0, got -1.0"):
+    with pytest.raises(InvalidInputError, match=r"loss weight phase must be >= 0, got -1\.0"):
         TrainConfig().with_overrides(["policy.loss.phase=-1"])

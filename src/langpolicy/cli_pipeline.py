@@ -91,6 +91,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             ("--budget-minutes", args.budget_minutes),
             ("--data", args.data),
             ("--detector", args.detector),
+            ("--rows", args.rows),
         ):
             if value:
                 raise InvalidInputError(f"{flag} applies to table1|table2|table3 only")
@@ -108,6 +109,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         data=args.data,
         detector=args.detector,
+        rows=args.rows,
     )
     return 0
 
@@ -193,6 +195,31 @@ def add_pipeline_parsers(sub: Any) -> None:
         metavar="PATH",
         help="tables: evaluate with this detector instead of training the scale's",
     )
+    p.add_argument(
+        "--rows",
+        type=row_list,
+        default=None,
+        metavar="LIST",
+        help="tables: train and evaluate only these rows, e.g. 7-11,13 (the others are "
+        "taken from the cache where finished); two processes may share a table this way",
+    )
     p.add_argument("--workers", type=positive_int, default=2, metavar="K", help="processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
+
+
+def row_list(text: str) -> list[int]:
+    """'7-11,13' -> [7, 8, 9, 10, 11, 13] (argparse type for --rows)."""
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            lo, sep, hi = part.strip().partition("-")
+            first, last = int(lo), int(hi) if sep else int(lo)
+            if first < 1 or last < first:
+                raise ValueError(part)
+            out.extend(range(first, last + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected row numbers from 1 like 7-11,13, got {text!r}"
+        ) from None
+    return out

@@ -166,6 +166,58 @@ def test_a_killed_table_continues_where_it_stopped(fakes: Fakes, tmp_path: Path)
     ]  # fmt: skip
 
 
+def test_selected_rows_train_alone_and_finished_rows_come_from_the_cache(
+    fakes: Fakes, tmp_path: Path
+) -> None:
+    first = _run("table1", tmp_path, rows=[3, 4])  # PayAttention! (GT, CL): one run
+    assert fakes.trained == ["pay-attention"] and len(fakes.evaluated) == 2
+    assert list(first.rows) == ["pay-attention-gt", "pay-attention-cl"]
+    saved = json.loads((tmp_path / "results" / "table1.json").read_text())
+    assert [r["status"] for r in saved["rows"]] == ["pending"] * 2 + ["done"] * 2 + ["pending"] * 2
+    second = _run("table1", tmp_path, rows=[1, 2])  # another process's share of the table
+    assert fakes.trained == ["pay-attention", "full-rnn"]
+    assert second.rows["pay-attention-cl"] == "cached"  # filled in, not redone
+    saved = json.loads((tmp_path / "results" / "table1.json").read_text())
+    assert [r["status"] for r in saved["rows"]] == ["done"] * 4 + ["pending"] * 2
+
+
+def test_rows_out_of_range_are_refused_and_the_cli_parses_ranges(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"rows must be numbers from 1 to 6 \(table1 has 6"):
+        tables.reproduce_table("table1", tmp_path / "o", TINY, rows=[7])
+    assert not (tmp_path / "o").exists()
+    args = build_parser().parse_args(
+        ["reproduce", "table2", "--scale", "small", "--out", "d", "--rows", "7-9,13"]
+    )
+    assert args.rows == [7, 8, 9, 13]
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["reproduce", "table2", "--scale", "small", "--out", "d",
+                                   "--rows", "9-7"])  # fmt: skip
+
+
+def test_a_run_in_use_by_another_process_is_waited_for(tmp_path: Path) -> None:
+    import fcntl
+    import threading
+
+    run = tmp_path / "runs" / "abc"
+    run.mkdir(parents=True)
+    said: list[str] = []
+    entered = threading.Event()
+    with open(run / ".lock", "a") as other:  # another process holds the run
+        fcntl.flock(other, fcntl.LOCK_EX)
+
+        def take() -> None:
+            with runs.run_lock(run, said.append):
+                entered.set()
+
+        waiter = threading.Thread(target=take)
+        waiter.start()
+        assert not entered.wait(0.3)  # it waits while the run is held
+        assert said == ["  run abc is busy in another process; waiting for it"]
+        fcntl.flock(other, fcntl.LOCK_UN)
+        waiter.join(5.0)
+    assert entered.is_set()
+
+
 def test_other_data_or_another_budget_is_another_run(fakes: Fakes, tmp_path: Path) -> None:
     _run("table3", tmp_path)
     fakes.digest = "data-2"

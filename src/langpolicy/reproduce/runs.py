@@ -3,11 +3,13 @@ evaluations, cached beside them; both resumable."""
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Final
@@ -117,6 +119,24 @@ def first_episodes(samples: list[dict[str, Any]], episodes: int | None) -> list[
     return [s for s in samples if int(s["seed"]) in keep]
 
 
+@contextlib.contextmanager
+def run_lock(run: Path, log: Log) -> Iterator[None]:
+    """Hold DIR/runs/<key>/.lock while a row trains and evaluates, so that two `reproduce`
+    processes given overlapping rows take turns (the second then finds it cached) instead
+    of writing one run's files at once. The OS drops the lock if its process dies."""
+    run.mkdir(parents=True, exist_ok=True)
+    with open(run / ".lock", "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            log(f"  run {run.name} is busy in another process; waiting for it")
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def trained(run: Path) -> dict[str, Any] | None:
     """DIR/runs/<key>/done.json: the finished run's step, wall time and why it stopped."""
     return _read(run / "done.json")
@@ -207,22 +227,11 @@ def evaluate_run(
     model = run / "train" / "best.safetensors"
     if not model.is_file():
         raise ReproduceError(f"{run} has no trained checkpoint to evaluate ({model})")
-    use_detector = detector if ev.perception == "detector" else None
-    if ev.perception == "detector" and detector is None:
-        raise ReproduceError(f"evaluation {ev.name} needs the detector")
-    stamp = {
-        "seed": EVAL_SEED,
-        "episodes": episodes,
-        "mode": ev.mode,
-        "condition": ev.condition,
-        "perception": ev.perception,
-        "model": file_digest(model),
-        "detector": file_digest(use_detector),
-    }
-    directory = run / "eval" / ev.name
+    stamp, directory = _eval_stamp(run, ev, episodes, detector)
     cached = evaluated(directory, stamp)
     if cached is not None:
         return cached, True
+    use_detector = detector if ev.perception == "detector" else None
     flags = CONDITIONS[ev.condition]
     result = evaluate_seeds(
         model,
@@ -241,3 +250,37 @@ def evaluate_run(
     _write(directory / "stamp.json", stamp)  # last: a killed evaluation is redone
     metrics: dict[str, Any] = result["metrics"]
     return metrics, False
+
+
+def cached_row(
+    run: Path, ev: EvalSpec, episodes: int, detector: Path | None
+) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    """(done.json, metrics) of a row finished earlier (trained and evaluated exactly so),
+    without training or evaluating anything; None if either is missing."""
+    done = trained(run)
+    if done is None or not (run / "train" / "best.safetensors").is_file():
+        return None
+    stamp, directory = _eval_stamp(run, ev, episodes, detector)
+    metrics = evaluated(directory, stamp)
+    return None if metrics is None else (done, metrics)
+
+
+def _eval_stamp(
+    run: Path, ev: EvalSpec, episodes: int, detector: Path | None
+) -> tuple[dict[str, Any], Path]:
+    """What an evaluation's cache must match (checkpoint, detector, seeds, episodes, mode,
+    condition, perception), and where it lives."""
+    model = run / "train" / "best.safetensors"
+    use_detector = detector if ev.perception == "detector" else None
+    if ev.perception == "detector" and detector is None:
+        raise ReproduceError(f"evaluation {ev.name} needs the detector")
+    stamp = {
+        "seed": EVAL_SEED,
+        "episodes": episodes,
+        "mode": ev.mode,
+        "condition": ev.condition,
+        "perception": ev.perception,
+        "model": file_digest(model),
+        "detector": file_digest(use_detector),
+    }
+    return stamp, run / "eval" / ev.name

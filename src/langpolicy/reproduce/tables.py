@@ -120,6 +120,20 @@ def _given(
     return dirs, None if detector is None else Path(detector)
 
 
+def _selected_rows(spec: TableSpec, rows: Sequence[int] | None) -> set[int]:
+    """The row numbers (from 1) to train and evaluate; all when `rows` is None."""
+    every = set(range(1, len(spec.rows) + 1))
+    if rows is None:
+        return every
+    bad = [r for r in rows if isinstance(r, bool) or not isinstance(r, int) or r not in every]
+    if bad or not rows:
+        raise InvalidInputError(
+            f"rows must be numbers from 1 to {len(spec.rows)} ({spec.name} has "
+            f"{len(spec.rows)} rows), got {list(rows)!r}"
+        )
+    return set(rows)
+
+
 def reproduce_table(
     table: str,
     out: str | Path,
@@ -132,6 +146,7 @@ def reproduce_table(
     log: runs.Log = log_line,
     data: Sequence[str | Path] | None = None,
     detector: str | Path | None = None,
+    rows: Sequence[int] | None = None,
 ) -> TableResult:
     """Run (or continue) one table into `out` (sharing its data and detector with the
     pipeline); every row is trained under the same budget (`scale.policy_steps` steps and,
@@ -142,8 +157,14 @@ def reproduce_table(
     the scale's own generated data and trained detector: the scale then sets the training
     steps and the evaluation only. Runs are keyed by the data's digest, evaluations by the
     detector's, so nothing trained on other data is reused.
+
+    `rows` (numbers from 1) limits what this call trains and evaluates; the other rows are
+    filled in from the cache where they are finished and left pending otherwise, so
+    processes given disjoint rows share the machine and the last to finish writes them all
+    (a row in training is locked: langpolicy.reproduce.runs.run_lock).
     """
     spec = table_spec(table)
+    selected = _selected_rows(spec, rows)
     if isinstance(scale, str):
         if scale not in SCALES:
             raise unknown("scale", scale, SCALES)
@@ -185,15 +206,24 @@ def reproduce_table(
             key = tspec.key(digest)
             run = root / "runs" / key
             tag = f"  {table} [{i + 1}/{len(spec.rows)}] {row.label}"
-            cached = runs.trained(run) is not None
-            log(f"{tag}: {'trained already' if cached else 'training'} (run {key})")
-            done = runs.train_run(run, tspec, digest, *dirs, log, progress=progress)
-            metrics, was = runs.evaluate_run(
-                run, row.evaluation, scale.eval_episodes, use_detector, workers, progress
-            )
-            status[row.key] = (
-                "cached" if cached and was else "trained" if not cached else "evaluated"
-            )
+            if i + 1 not in selected:
+                found = runs.cached_row(run, row.evaluation, scale.eval_episodes, use_detector)
+                if found is None:
+                    log(f"{tag}: not selected, not finished (run {key})")
+                    continue
+                done, metrics = found
+                status[row.key] = "cached"
+            else:
+                with runs.run_lock(run, log):
+                    cached = runs.trained(run) is not None
+                    log(f"{tag}: {'trained already' if cached else 'training'} (run {key})")
+                    done = runs.train_run(run, tspec, digest, *dirs, log, progress=progress)
+                    metrics, was = runs.evaluate_run(
+                        run, row.evaluation, scale.eval_episodes, use_detector, workers, progress
+                    )
+                status[row.key] = (
+                    "cached" if cached and was else "trained" if not cached else "evaluated"
+                )
             entry = results["rows"][i]
             entry.update(
                 status="done",
