@@ -235,3 +235,20 @@ def test_variants_keep_the_config_they_were_built_with() -> None:
     cfg = replace(PolicyConfig(encoder="trainable"), variant="ff-step", mlp_width=12)
     policy = build_policy(cfg, WordTable.build("trainable", VOCAB, dim=16))
     assert policy.config is cfg
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_variant_fits_the_commands_when_the_config_says_so(name: str) -> None:
+    # the ablations differ from ours in the part they name, not in what they are fitted to
+    batch = make_batch()
+    batch[K.COMMANDS] = batch[K.STATES] + 0.3  # commands far from the next states
+    on_states = make(name, target="states")
+    on_commands = make(name, target="commands")
+    on_commands.load_state_dict(on_states.state_dict())
+    with torch.no_grad():
+        l_states = on_states(batch)[1]["next_step"]
+        l_commands = on_commands(batch)[1]["next_step"]
+    assert l_commands != pytest.approx(l_states, rel=1e-3)
+    del batch[K.COMMANDS]
+    with pytest.raises(InvalidInputError, match="target 'commands' needs the batch key"):
+        on_commands(batch)

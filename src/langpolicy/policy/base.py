@@ -11,6 +11,7 @@ from torch import nn
 
 from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
+from langpolicy.policy.batch import COMMANDS
 from langpolicy.policy.config import N_CLASSES, PolicyConfig
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.normalize import Normalizer
@@ -85,6 +86,24 @@ def smooth_gripper(states: torch.Tensor, window: int) -> torch.Tensor:
     g = F.pad(g, (window // 2, window // 2), mode="replicate")
     g = F.avg_pool1d(g, window, stride=1).transpose(1, 2)  # (B, T, 1)
     return torch.cat([states[..., :-1], g], dim=-1)
+
+
+def step_targets(
+    batch: dict[str, torch.Tensor],
+    r: torch.Tensor,
+    normalizer: Normalizer,
+    target: str,
+    gripper_smoothing: int,
+) -> torch.Tensor:
+    """What each step should send, indexed like r (B, T, D) normalized: y_{t+1} is the
+    target after r_t. target "states": y = r (the next state); "commands": y_{t+1} = the
+    expert's command sent after r_t (PolicyConfig.target; our servos lag the commands)."""
+    if target != "commands":
+        return r
+    if COMMANDS not in batch:
+        raise InvalidInputError("target 'commands' needs the batch key 'commands'")
+    c = normalizer(smooth_gripper(batch[COMMANDS], gripper_smoothing))
+    return torch.cat([r[:, :1], c[:, :-1]], dim=1)
 
 
 def phase_targets(length: torch.Tensor, steps: int) -> torch.Tensor:

@@ -19,6 +19,7 @@ from langpolicy.policy.base import (
     check_candidates,
     check_state,
     smooth_gripper,
+    step_targets,
 )
 from langpolicy.policy.config import CLASS_ENCODINGS, N_CLASSES, PolicyConfig
 from langpolicy.policy.controller import Controller
@@ -94,12 +95,8 @@ class LanguagePolicy(PolicyModule):
             batch[K.CANDIDATE_MASK],
         )
         r = self.normalizer(smooth_gripper(batch[K.STATES], cfg.gripper_smoothing))  # (B,T,D)
-        y = r  # the trajectory the primitives fit, indexed like r: y_t sits at phi_t
-        if cfg.target == "commands":
-            if K.COMMANDS not in batch:
-                raise InvalidInputError("target 'commands' needs the batch key 'commands'")
-            c = self.normalizer(smooth_gripper(batch[K.COMMANDS], cfg.gripper_smoothing))
-            y = torch.cat([r[:, :1], c[:, :-1]], dim=1)  # y_{t+1} = command sent after r_t
+        # the trajectory the primitives fit, indexed like r: y_t sits at phi_t
+        y = step_targets(batch, r, self.normalizer, cfg.target, cfg.gripper_smoothing)
         mask = batch[K.MASK]  # (B, T)
         length = batch[K.LENGTH].to(r.dtype)  # (B,)
         r_in = observed_states(

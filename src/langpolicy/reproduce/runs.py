@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from langpolicy.policy.config import PolicyConfig
+from langpolicy.policy.variants import VARIANTS
 from langpolicy.reproduce.rows import EvalSpec
 from langpolicy.reproduce.scale import (
     CONDITIONS,
@@ -52,13 +53,17 @@ class TrainSpec:
         )
 
     def payload(self, data: str) -> dict[str, Any]:
-        return {
+        out = {
             "version": RUNS_VERSION,
             "train": self.train_config().to_dict(),
             "episodes": self.episodes,
             "budget_minutes": self.budget_minutes,
             "data": data,
         }
+        revision = VARIANTS[self.policy.variant].revision
+        if revision != 1:  # only then, so that unchanged variants keep their runs' keys
+            out["variant_revision"] = revision
+        return out
 
     def key(self, data: str) -> str:
         """16 hex digits of the sha256 of the payload (config, budget, data digest)."""

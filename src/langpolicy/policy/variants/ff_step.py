@@ -19,6 +19,7 @@ from langpolicy.policy.base import (
     check_state,
     phase_targets,
     smooth_gripper,
+    step_targets,
 )
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.controller import DELTA_SCALE, mlp
@@ -113,7 +114,10 @@ class FFStepPolicy(PolicyModule):
         nxt, phi, delta, _ = self.controller(
             observed_states(batch, r, self.normalizer, self.config.gripper_smoothing), e
         )
-        l_next = masked_mse(nxt[:, :-1], r[:, 1:], mask[:, 1:])
+        y = step_targets(
+            batch, r, self.normalizer, self.config.target, self.config.gripper_smoothing
+        )
+        l_next = masked_mse(nxt[:, :-1], y[:, 1:], mask[:, 1:])  # ours' targets (config.target)
         l_phi = masked_mse(phi, phase_targets(length, r.shape[1]), mask)
         l_delta = F.mse_loss(delta, 1.0 / (length.to(r.dtype) - 1).clamp(min=1))
         label = batch[K.ATTENTION_LABEL]

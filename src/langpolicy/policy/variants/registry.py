@@ -28,6 +28,9 @@ class Variant:
     summary: str
     loss: LossWeights | None = None
     """A loss preset that replaces PolicyConfig.loss (the loss-subset ablations)."""
+    revision: int = 1
+    """Bumped when what the variant trains changes at the same config; a table row's cache
+    key covers it (langpolicy.reproduce.runs), so its old runs are not reused."""
 
     def builder(self) -> Builder:
         import importlib
@@ -77,24 +80,28 @@ VARIANTS: dict[str, Variant] = {
             _HERE + "rnn_controller",
             "RNNControllerPolicy",
             "attention kept; a 3-layer LSTM predicts the next configuration (Table 2 row 5)",
+            revision=2,  # fits config.target (the commands) like ours, not the next state
         ),
         Variant(
             "ff-step",
             _HERE + "ff_step",
             "FFStepPolicy",
             "attention kept; an MLP replaces the motor primitive (Table 2 row 6)",
+            revision=2,  # fits config.target (the commands) like ours, not the next state
         ),
         Variant(
             "full-rnn",
             _HERE + "full_rnn",
             "FullRNNPolicy",
             "baseline: a 3-layer LSTM on all candidates and s (Table 1)",
+            revision=2,  # fits config.target (the commands) like ours, not the next state
         ),
         Variant(
             "pay-attention",
             _HERE + "pay_attention",
             "PayAttentionPolicy",
             "baseline: PayAttention!, the sentence parsed into a fixed alphabet (Table 1)",
+            revision=2,  # fits config.target (the commands) like ours, not the next state
         ),
     )
 }

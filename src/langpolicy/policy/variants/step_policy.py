@@ -17,6 +17,7 @@ from langpolicy.policy.base import (
     check_state,
     phase_targets,
     smooth_gripper,
+    step_targets,
     uniform_attention,
 )
 from langpolicy.policy.config import PolicyConfig
@@ -79,10 +80,13 @@ class RecurrentStepPolicy(PolicyModule):
         )
         r_in = observed_states(
             batch, r, self.normalizer, self.config.gripper_smoothing
-        )  # perturbed in training, targets stay r
+        )  # perturbed in training; targets come from the clean r (or the commands)
         x = torch.cat([r_in, c.unsqueeze(1).expand(-1, r.shape[1], -1)], dim=-1)  # (B, T, D+E)
         nxt, phi, _ = self.net(x)  # (B, T, D), (B, T)
-        l_next = masked_mse(nxt[:, :-1], r[:, 1:], mask[:, 1:])
+        y = step_targets(
+            batch, r, self.normalizer, self.config.target, self.config.gripper_smoothing
+        )
+        l_next = masked_mse(nxt[:, :-1], y[:, 1:], mask[:, 1:])  # ours' targets (config.target)
         l_phi = masked_mse(phi, phase_targets(batch[K.LENGTH], r.shape[1]), mask)
         label = batch[K.ATTENTION_LABEL]
         l_att = attention_loss(logits, label) if logits is not None else r.new_zeros(())
