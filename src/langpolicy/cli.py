@@ -124,6 +124,14 @@ def cmd_policy_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_policy_ensemble(args: argparse.Namespace) -> int:
+    from langpolicy.policy.checkpoint import ensemble_policies
+
+    ensemble = ensemble_policies(args.models, args.out)
+    print(f"wrote {args.out} (an ensemble of {len(ensemble.members)} policies)")
+    return 0
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from langpolicy.evaluate.evaluate import evaluate_seeds, print_table, write_results
     from langpolicy.evaluate.tasks import read_tasks
@@ -288,6 +296,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="least phase progress per step, as a share of delta_phi (run time only)",
     )
     q.set_defaults(func=cmd_policy_export)
+    q = psub.add_parser(
+        "ensemble",
+        help="join trained policies into one file that acts with their mean target",
+    )
+    q.add_argument("models", nargs="+", metavar="MODEL", help="two or more trained policies")
+    q.add_argument("--out", required=True, metavar="PATH")
+    q.set_defaults(func=cmd_policy_ensemble)
 
     p = sub.add_parser("evaluate", help="closed-loop evaluation on test scenes")
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")

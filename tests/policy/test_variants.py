@@ -20,6 +20,7 @@ from langpolicy.policy import batch as K
 from langpolicy.policy.base import PolicyModule
 from langpolicy.policy.checkpoint import load_policy, save_policy
 from langpolicy.policy.config import PolicyConfig
+from langpolicy.policy.ensemble import EnsemblePolicy
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import LossWeights
 from langpolicy.policy.model import LanguagePolicy
@@ -171,10 +172,14 @@ def test_a_checkpoint_saved_before_variants_existed_loads_as_ours(tmp_path: Path
     torch.testing.assert_close(policy(batch)[0], loaded(batch)[0])
 
 
-def test_the_shipped_policy_still_loads_as_ours() -> None:
+def test_the_shipped_policy_loads_as_an_ensemble_of_ours() -> None:
     shipped = Path(__file__).parents[2] / "src" / "langpolicy" / "assets" / "policy.safetensors"
     policy = load_policy(shipped)
-    assert isinstance(policy, LanguagePolicy) and policy.variant == "ours"
+    assert isinstance(policy, EnsemblePolicy) and policy.variant == "ensemble"
+    members = policy.policies()
+    assert len(members) == 4
+    assert all(isinstance(m, LanguagePolicy) and m.variant == "ours" for m in members)
+    assert {m.config.phase_floor for m in members} == {0.5}
 
 
 def _samples(n: int) -> list[dict[str, object]]:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.policy.base import PolicyModule
 from langpolicy.policy.config import PolicyConfig
+from langpolicy.policy.ensemble import EnsemblePolicy
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.model import MODEL_VERSION
 from langpolicy.policy.variants import build_policy
@@ -16,6 +18,7 @@ from langpolicy.weights import load_state, load_weights, read_meta, save_weights
 
 __all__ = [
     "CheckpointError",
+    "ensemble_policies",
     "export_policy",
     "extra_info",
     "load_policy",
@@ -28,16 +31,23 @@ __all__ = [
 def save_policy(
     policy: PolicyModule, path: str | Path, extra: dict[str, Any] | None = None
 ) -> None:
-    """Write `path` (.safetensors) atomically; the header carries everything to rebuild."""
-    meta = {
-        "model_version": str(MODEL_VERSION),
+    """Write `path` (.safetensors) atomically; the header carries everything to rebuild
+    (an ensemble's: each member's config and vocabulary, under "ensemble")."""
+    meta = {"model_version": str(MODEL_VERSION), "extra": json.dumps(extra or {})}
+    if isinstance(policy, EnsemblePolicy):
+        meta["ensemble"] = json.dumps([_member_header(m) for m in policy.policies()])
+    else:
+        meta.update(_member_header(policy))
+    save_weights(path, policy, meta)
+
+
+def _member_header(policy: PolicyModule) -> dict[str, str]:
+    return {
         "config": json.dumps(policy.config.to_dict()),
         "encoder": policy.words.encoder,
         "vocab": json.dumps(policy.words.vocab),
         "word_dim": str(policy.words.dim),
-        "extra": json.dumps(extra or {}),
     }
-    save_weights(path, policy, meta)
 
 
 def read_header(path: str | Path) -> dict[str, str]:
@@ -45,8 +55,9 @@ def read_header(path: str | Path) -> dict[str, str]:
 
 
 def load_policy(path: str | Path, expect: PolicyConfig | None = None) -> PolicyModule:
-    """Rebuild a policy from `path` (its config's variant; a header without one is "ours");
-    `expect` (if given) must equal the saved config."""
+    """Rebuild a policy from `path` (its config's variant; a header without one is "ours";
+    an ensemble's members each by their own); `expect` (if given) must equal the saved
+    config, and an ensemble is then refused."""
     p = Path(path)
     meta = read_header(p)
     if meta.get("model_version") != str(MODEL_VERSION):
@@ -54,20 +65,40 @@ def load_policy(path: str | Path, expect: PolicyConfig | None = None) -> PolicyM
             f"{p} holds model version {meta.get('model_version')!r}; this langpolicy reads "
             f"version {MODEL_VERSION}"
         )
+    policy: PolicyModule
+    if "ensemble" in meta:
+        try:
+            headers = json.loads(meta["ensemble"])
+            policy = EnsemblePolicy([_build(p, {k: str(v) for k, v in h.items()}) for h in headers])
+        except (ValueError, TypeError, AttributeError, InvalidInputError) as err:
+            raise CheckpointError(f"{p}: damaged ensemble header ({err})") from err
+        if expect is not None:
+            raise CheckpointError(
+                f"{p} is an ensemble of {len(policy.members)} policies, not one policy "
+                f"with config {expect.to_dict()}"
+            )
+    else:
+        policy = _build(p, meta)
+        if expect is not None and expect != policy.config:
+            raise CheckpointError(
+                f"{p} was trained with config {policy.config.to_dict()}, not the requested "
+                f"{expect.to_dict()}"
+            )
+    load_weights(policy, p, "policy")
+    policy.eval()
+    return policy
+
+
+def _build(p: Path, meta: dict[str, str]) -> PolicyModule:
+    """The untrained model a (member's) header describes."""
     try:
         config = PolicyConfig.from_dict(json.loads(meta["config"]))
         vocab = json.loads(meta["vocab"])
         dim = int(meta["word_dim"])
+        encoder = meta["encoder"]
     except (KeyError, ValueError, TypeError, InvalidInputError) as err:
         raise CheckpointError(f"{p}: damaged header ({err})") from err
-    if expect is not None and expect != config:
-        raise CheckpointError(
-            f"{p} was trained with config {config.to_dict()}, not the requested {expect.to_dict()}"
-        )
-    policy = build_policy(config, WordTable(meta["encoder"], vocab, dim))
-    load_weights(policy, p, "policy")
-    policy.eval()
-    return policy
+    return build_policy(config, WordTable(encoder, vocab, dim))
 
 
 def extra_info(path: str | Path) -> dict[str, Any]:
@@ -78,6 +109,26 @@ def extra_info(path: str | Path) -> dict[str, Any]:
 
 RUNTIME_SETTINGS: tuple[str, ...] = ("phase_floor",)
 """PolicyConfig fields that act at run time only, so a trained policy may change them."""
+
+
+def ensemble_policies(sources: Sequence[str | Path], dst: str | Path) -> EnsemblePolicy:
+    """Write the policies at `sources` as one EnsemblePolicy file at `dst`. Its `extra` keeps
+    each member's (under "members") and the largest step limits, which the evaluation
+    reads (max_pick_steps, max_pour_steps)."""
+    out = Path(dst).resolve()
+    if any(Path(s).resolve() == out for s in sources):
+        raise InvalidInputError(f"write the ensemble to a new file, not onto {dst}")
+    members = [load_policy(s) for s in sources]
+    ensemble = EnsemblePolicy(members)
+    extras = [extra_info(s) for s in sources]
+    pairs = zip(sources, extras, strict=True)
+    extra: dict[str, Any] = {"members": [{"source": str(Path(s).resolve()), **e} for s, e in pairs]}
+    for key in ("max_pick_steps", "max_pour_steps"):
+        values = [int(e[key]) for e in extras if key in e]
+        if values:
+            extra[key] = max(values)
+    save_policy(ensemble, dst, extra)
+    return ensemble
 
 
 def export_policy(
@@ -95,10 +146,14 @@ def export_policy(
     if Path(src).resolve() == Path(dst).resolve():
         raise InvalidInputError(f"export to a new file, not onto {src}")
     policy = load_policy(src)
+    models = policy.policies() if isinstance(policy, EnsemblePolicy) else [policy]
     try:
-        policy.config = PolicyConfig.from_dict({**policy.config.to_dict(), **changes})
+        for model in models:
+            model.config = PolicyConfig.from_dict({**model.config.to_dict(), **changes})
     except TypeError as err:
         raise InvalidInputError(f"bad run-time setting: {err}") from err
+    if isinstance(policy, EnsemblePolicy):
+        policy.config = models[0].config
     extra = {**extra_info(src), "exported_from": str(Path(src).resolve()), "runtime": changes}
     save_policy(policy, dst, extra)
     return policy
