@@ -50,12 +50,15 @@ def rollout(policy: PolicyModule, steps: int = 4) -> list[tuple[np.ndarray, floa
 
 def test_the_ensemble_sends_the_mean_of_its_members_targets_and_phases() -> None:
     members = [member(s) for s in (1, 2, 3)]
-    alone = [rollout(m) for m in members]
-    together = rollout(EnsemblePolicy([member(s) for s in (1, 2, 3)]))
+    alone = [rollout(m, steps=25) for m in members]
+    ensemble = EnsemblePolicy([member(s) for s in (1, 2, 3)])
+    together = rollout(ensemble, steps=25)
+    assert ensemble._stacked is not None  # all ours: the batched step
+    close = {"rtol": 1e-5, "atol": 1e-6}
     for t, (target, phi, trajectory) in enumerate(together):
-        np.testing.assert_allclose(target, np.mean([a[t][0] for a in alone], 0), rtol=1e-6)
-        assert phi == pytest.approx(np.mean([a[t][1] for a in alone]), abs=1e-7)
-        np.testing.assert_allclose(trajectory, np.mean([a[t][2] for a in alone], 0), rtol=1e-6)
+        np.testing.assert_allclose(target, np.mean([a[t][0] for a in alone], 0), **close)
+        assert phi == pytest.approx(np.mean([a[t][1] for a in alone]), abs=1e-6)
+        np.testing.assert_allclose(trajectory, np.mean([a[t][2] for a in alone], 0), **close)
     assert together[0][0].shape == (6,) and np.all(together[0][0][3:] == 0)  # mean attention
     assert together[0][0].sum() == pytest.approx(1.0, abs=1e-5)
 
@@ -63,6 +66,7 @@ def test_the_ensemble_sends_the_mean_of_its_members_targets_and_phases() -> None
 def test_members_without_a_look_ahead_make_the_trajectory_the_next_target() -> None:
     ens = EnsemblePolicy([member(1), member(2, "ff-step")])
     ens.reset(FEATURES, MASK, SENTENCE, np.zeros(7))
+    assert ens._stacked is None  # not all ours: member by member
     out = ens.act(np.zeros(7))
     np.testing.assert_array_equal(out.trajectory, out.target[None])
 

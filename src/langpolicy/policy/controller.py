@@ -59,8 +59,11 @@ class Controller(nn.Module):
         x = torch.cat([h, e_rep], dim=-1)
         w = self.f_w(x)
         phi = torch.sigmoid(self.f_phi(x)).squeeze(-1)
-        delta = DELTA_SCALE * torch.sigmoid(self.f_delta(e)).squeeze(-1)
-        return w, phi, delta
+        return w, phi, self.delta_phi(e)
+
+    def delta_phi(self, e: torch.Tensor) -> torch.Tensor:
+        """The phase progression per step, from the task alone: e (B, E) -> (B,)."""
+        return DELTA_SCALE * torch.sigmoid(self.f_delta(e)).squeeze(-1)
 
     def encode(self, states: torch.Tensor) -> torch.Tensor:
         """Normalized states (B, T, D) -> h (B, T, H), teacher-forced."""

@@ -9,9 +9,11 @@ import torch
 from torch import nn
 
 from langpolicy.errors import InvalidInputError
-from langpolicy.policy.base import ActOutput, PolicyModule
+from langpolicy.policy.base import ActOutput, PolicyModule, check_state
 from langpolicy.policy.language import WordTable
+from langpolicy.policy.model import LanguagePolicy
 from langpolicy.policy.normalize import Normalizer
+from langpolicy.policy.stacked import StackedControllers
 
 MIN_MEMBERS = 2
 
@@ -44,6 +46,11 @@ class EnsemblePolicy(PolicyModule):
         self.members = nn.ModuleList(members)
         self.config = members[0].config
         self.has_attention = all(m.has_attention for m in members)
+        # sub-task state of the batched path (reset builds it when every member is ours)
+        self._stacked: StackedControllers | None = None
+        self._attention = np.zeros(0)
+        self._e = self._hidden = self._delta = torch.zeros(0)
+        self._phi: torch.Tensor | None = None
 
     # properties, not attributes: as submodules they would be saved twice
     @property
@@ -75,11 +82,41 @@ class EnsemblePolicy(PolicyModule):
         self, features: np.ndarray, candidate_mask: np.ndarray, sentence: str, state: np.ndarray
     ) -> np.ndarray:
         """Start a sub-task in every member; returns their mean attention (C,)."""
-        attention = [m.reset(features, candidate_mask, sentence, state) for m in self.policies()]
-        return np.mean(attention, axis=0)
+        members = self.policies()
+        attention = [m.reset(features, candidate_mask, sentence, state) for m in members]
+        self._attention = np.mean(attention, axis=0)
+        self._stacked = None
+        if all(type(m) is LanguagePolicy for m in members):
+            ours = [m for m in members if isinstance(m, LanguagePolicy)]
+            with torch.no_grad():
+                self._stacked = StackedControllers(ours)
+                self._e = torch.cat([m._e for m in ours if m._e is not None])  # (M, E)
+                self._hidden = torch.cat([m._hidden[0] for m in ours if m._hidden is not None])
+                self._delta = self._stacked_delta(ours)  # (M,)
+            self._phi = None
+        return self._attention.copy()
+
+    def _stacked_delta(self, ours: list[LanguagePolicy]) -> torch.Tensor:
+        return torch.cat([m.controller.delta_phi(m._e) for m in ours if m._e is not None])
 
     def act(self, state: np.ndarray, horizon: int = 20) -> ActOutput:
         """One step of every member; the mean target (7,), phase, attention, trajectory."""
+        if self._stacked is not None:  # all members are ours: one batched step
+            targets, phi, traj, self._hidden = self._stacked.step(
+                torch.as_tensor(check_state(state)),
+                self._hidden,
+                self._e,
+                self._delta,
+                self._phi,
+                horizon,
+            )
+            self._phi = phi
+            return ActOutput(
+                target=targets.mean(0).numpy().astype(np.float64),
+                attention=self._attention.copy(),
+                phi=float(phi.mean()),
+                trajectory=traj.mean(0).numpy().astype(np.float64),
+            )
         outs = [m.act(state, horizon) for m in self.policies()]
         rows = {len(o.trajectory) for o in outs}
         if len(rows) != 1:  # members with and without a look-ahead: keep the next targets
