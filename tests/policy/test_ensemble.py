@@ -112,3 +112,16 @@ def test_the_command_joins_files_keeps_the_step_limits_and_export_reaches_every_
     assert [m.config.phase_floor for m in again.policies()] == [0.25, 0.25]
     with pytest.raises(InvalidInputError, match="to a new file"):
         ensemble_policies([paths[0], out], out)
+
+
+def test_a_damaged_ensemble_header_is_a_clear_error(tmp_path: Path) -> None:
+    from safetensors import safe_open
+    from safetensors.torch import load_file, save_file
+
+    save_policy(EnsemblePolicy([member(1), member(2)]), tmp_path / "ens.safetensors")
+    with safe_open(str(tmp_path / "ens.safetensors"), framework="pt") as fh:
+        meta = dict(fh.metadata())
+    meta["ensemble"] = "[{not json"
+    save_file(load_file(str(tmp_path / "ens.safetensors")), str(tmp_path / "bad.safetensors"), meta)
+    with pytest.raises(CheckpointError, match=r"bad\.safetensors: damaged ensemble header"):
+        load_policy(tmp_path / "bad.safetensors")
