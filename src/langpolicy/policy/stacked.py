@@ -34,7 +34,7 @@ class StackedControllers:
         self.low = _stack([m.normalizer.low for m in members])  # (M, D)
         self.high = _stack([m.normalizer.high for m in members])
         self.floor = torch.tensor([m.phase_floor for m in members])  # (M,)
-        self.monotone = [m.monotone_phase for m in members]
+        self.monotone = torch.tensor([m.monotone_phase for m in members])  # (M,)
         self.primitive = ctrl[0].primitive
 
     @staticmethod
@@ -79,8 +79,7 @@ class StackedControllers:
         phi = torch.sigmoid(self._mlp(self.f_phi, x)).squeeze(-1)  # (M,)
         if phi_prev is not None:  # ours' monotone phase, per member
             floor = phi_prev + self.floor * delta
-            keep = torch.tensor(self.monotone)
-            phi = torch.where(keep, torch.maximum(phi, floor), phi)
+            phi = torch.where(self.monotone, torch.maximum(phi, floor), phi)
         nxt = self.primitive((phi + delta).unsqueeze(-1), w).squeeze(-2)  # (M, D)
         steps = torch.linspace(0.0, 1.0, horizon).unsqueeze(0)  # (1, P)
         phases = phi.unsqueeze(-1) + (1.0 - phi.unsqueeze(-1)) * steps  # (M, P)
