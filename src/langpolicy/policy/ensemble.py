@@ -87,17 +87,21 @@ class EnsemblePolicy(PolicyModule):
         self._attention = np.mean(attention, axis=0)
         self._stacked = None
         if all(type(m) is LanguagePolicy for m in members):
+            # stacked afresh per sub-task (cheap), so it always holds the members' weights
             ours = [m for m in members if isinstance(m, LanguagePolicy)]
+            e, hidden = [], []
+            for m in ours:  # each member's reset just set its e and hidden state
+                assert m._e is not None and m._hidden is not None
+                e.append(m._e)
+                hidden.append(m._hidden[0])
             with torch.no_grad():
                 self._stacked = StackedControllers(ours)
-                self._e = torch.cat([m._e for m in ours if m._e is not None])  # (M, E)
-                self._hidden = torch.cat([m._hidden[0] for m in ours if m._hidden is not None])
-                self._delta = self._stacked_delta(ours)  # (M,)
+                self._e = torch.cat(e)  # (M, E)
+                self._hidden = torch.cat(hidden)  # (M, H)
+                pairs = zip(ours, e, strict=True)
+                self._delta = torch.cat([m.controller.delta_phi(x) for m, x in pairs])  # (M,)
             self._phi = None
         return self._attention.copy()
-
-    def _stacked_delta(self, ours: list[LanguagePolicy]) -> torch.Tensor:
-        return torch.cat([m.controller.delta_phi(m._e) for m in ours if m._e is not None])
 
     def act(self, state: np.ndarray, horizon: int = 20) -> ActOutput:
         """One step of every member; the mean target (7,), phase, attention, trajectory."""

@@ -120,6 +120,11 @@ def _given(
     return dirs, None if detector is None else Path(detector)
 
 
+def _fill(entry: dict[str, Any], key: str, done: dict[str, Any], metrics: dict[str, Any]) -> None:
+    """Mark a table row finished with its run's training record and metrics."""
+    entry.update(status="done", run=key, train=done, n=metrics["n"], values=row_values(metrics))
+
+
 def _selected_rows(spec: TableSpec, rows: Sequence[int] | None) -> set[int]:
     """The row numbers (from 1) to train and evaluate; all when `rows` is None."""
     every = set(range(1, len(spec.rows) + 1))
@@ -224,16 +229,21 @@ def reproduce_table(
                 status[row.key] = (
                     "cached" if cached and was else "trained" if not cached else "evaluated"
                 )
-            entry = results["rows"][i]
-            entry.update(
-                status="done",
-                run=key,
-                train=done,
-                n=metrics["n"],
-                values=row_values(metrics),
-            )
+            _fill(results["rows"][i], key, done, metrics)
             log(f"{tag}: seq {metrics['seq']['rate']:.2f} (n {metrics['n']}, {status[row.key]})")
             paths = write_table(results, results_dir)
+        # rows another process finished after this one passed them
+        for i, row in enumerate(spec.rows):
+            if results["rows"][i]["status"] == "done":
+                continue
+            key = _row_run(row, scale, budget_minutes, n_train).key(digest)
+            found = runs.cached_row(
+                root / "runs" / key, row.evaluation, scale.eval_episodes, use_detector
+            )
+            if found is not None:
+                _fill(results["rows"][i], key, *found)
+                status[row.key] = "cached"
+                paths = write_table(results, results_dir)
     text = paths["md"].read_text()
     log(f"reproduce {table}: finished in {wall(time.perf_counter() - t0)}; {paths['md']}:\n")
     log(text)
