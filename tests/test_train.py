@@ -123,6 +123,25 @@ def test_loss_steps_are_resumed_exactly_and_validated(tmp_path: Path) -> None:
         TrainConfig(loss_steps=-1)
 
 
+def test_word_noise_is_resumed_exactly_and_refused_where_no_model_reads_it(
+    tmp_path: Path,
+) -> None:
+    data = samples(10)
+    _assert_resume_is_exact_and_changes_training(tiny(12, word_noise=0.5), data, tmp_path)
+    with pytest.raises(ValueError, match="word_noise must be in"):
+        TrainConfig(word_noise=-0.1)
+    cfg = tiny(2, word_noise=0.5)
+    symbolic = PolicyConfig(encoder="trainable", variant="pay-attention")
+    with pytest.raises(ValueError, match="does not read word vectors"):
+        Trainer(
+            TrainConfig(**{**cfg.__dict__, "policy": symbolic}),
+            data,
+            None,
+            tmp_path / "pa",
+            log=lambda _: None,
+        )
+
+
 def test_snapshots_keep_the_policy_every_n_steps(tmp_path: Path) -> None:
     from langpolicy.policy.checkpoint import extra_info
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from langpolicy.cli_args import positive_int, seed_arg
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.errors import LangPolicyError
+from langpolicy.lang.encoders import ENCODERS
 
 
 def cmd_scene(args: argparse.Namespace) -> int:
@@ -274,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="validation datasets (default: the validation split of --data)",
     )
     q.add_argument("--out", required=True, metavar="RUN")
-    q.add_argument("--encoder", default="minilm", choices=("minilm", "glove", "trainable"))
+    q.add_argument("--encoder", default="minilm", choices=ENCODERS)
     q.add_argument("--glove", default=None, metavar="PATH", help="GloVe text file")
     q.add_argument(
         "--set",

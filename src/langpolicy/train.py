@@ -17,7 +17,7 @@ from torch.utils.data import DataLoader, Dataset
 from langpolicy.errors import InvalidInputError
 from langpolicy.overrides import coerce_override, split_override
 from langpolicy.policy import batch as K
-from langpolicy.policy.augment import StateNoise, perturb_states
+from langpolicy.policy.augment import StateNoise, perturb_states, word_offsets
 from langpolicy.policy.checkpoint import load_policy, save_policy
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
@@ -60,6 +60,9 @@ class TrainConfig:
     in training (targets stay the expert's; langpolicy.policy.augment). 0: off."""
     state_noise_walk: float = 0.0
     """Std (rad) of the per-step increments of a random walk added on top. 0: off."""
+    word_noise: float = 0.0
+    """Std of Gaussian offsets added in training to every word vector, per dimension as a
+    share of the vocabulary's std (langpolicy.policy.augment.word_offsets). 0: off."""
     loss_steps: int = 0
     """Evaluate the heads and the per-step losses at this many random steps per sequence
     (and their successors) instead of at all of them (0: all): an unbiased, cheaper
@@ -69,6 +72,8 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         StateNoise(self.state_noise, self.state_noise_walk)  # validates both
+        if not (0.0 <= self.word_noise < 10.0):
+            raise InvalidInputError(f"word_noise must be in [0, 10), got {self.word_noise}")
         if isinstance(self.loss_steps, bool) or self.loss_steps < 0:
             raise InvalidInputError(
                 f"loss_steps must be an integer >= 0 (0: every step), got {self.loss_steps!r}"
@@ -184,6 +189,11 @@ class Trainer:
             cfg.policy.encoder, training_vocabulary([s["sentence"] for s in samples]), glove_path
         )
         self.policy = build_policy(cfg.policy, words)  # cfg.policy.variant picks the model
+        if cfg.word_noise > 0 and not self.policy.reads_word_noise:
+            raise InvalidInputError(
+                f"word_noise={cfg.word_noise}: variant {cfg.policy.variant!r} does not read word "
+                "vectors through the semantic model; set word_noise=0"
+            )
         self.policy.normalizer.fit(np.concatenate([np.asarray(s["states"]) for s in samples]))
         self._samples = samples
         self.opt = torch.optim.Adam(
@@ -254,6 +264,11 @@ class Trainer:
         noise = StateNoise(self.cfg.state_noise, self.cfg.state_noise_walk)
         if noise.active:  # drawn from the data generator, so --resume repeats it exactly
             batch[K.OBSERVED_STATES] = perturb_states(batch[K.STATES], noise, self._gen)
+        if self.cfg.word_noise > 0:  # from the data generator too: --resume repeats it
+            table = self.policy.words.embedding.weight.detach()[1:]  # (N, d), row 0 = padding
+            batch[K.WORD_NOISE] = word_offsets(
+                batch[K.WORD_MASK], table, self.cfg.word_noise, self._gen
+            )
         if self.cfg.loss_steps > 0:
             batch[K.LOSS_STEPS] = sample_loss_steps(batch[K.LENGTH], self.cfg.loss_steps, self._gen)
         return batch

@@ -13,7 +13,16 @@ import numpy as np
 from langpolicy.errors import InvalidInputError, LangPolicyError
 
 MINILM_DIM: Final[int] = 384
-ENCODERS: Final[tuple[str, ...]] = ("minilm", "glove", "trainable")
+MINILM_LAYERS: Final[dict[str, int]] = {"minilm": 6, "minilm-l1": 1}
+"""MiniLM encoder name -> which of its 6 transformer layers gives the word vectors.
+
+"minilm" reads the last layer (the sentence-transformer's output). "minilm-l1" reads the
+first: for a word alone, the deep layers' output drifts toward what a whole *sentence*
+of that word would mean, the first layer's stays lexical. Scored by leave-one-out over the
+generator's *training* synonyms (each word classed by the nearest mean of its classes'
+other words; `docs/policy.md`, "Word vectors"), the first layer classes 78% of them
+right and the last 68%."""
+ENCODERS: Final[tuple[str, ...]] = (*MINILM_LAYERS, "glove", "trainable")
 
 
 class EncoderUnavailableError(LangPolicyError):
@@ -39,18 +48,21 @@ def _minilm() -> tuple[Any, Any]:
     return tokenizer, model
 
 
-def minilm_word_vectors(words: Sequence[str], batch_size: int = 256) -> np.ndarray:
-    """One 384-d vector per word: MiniLM's outputs for the word alone, averaged over its
-    subword tokens (the [CLS] and [SEP] outputs excluded). (N,) words -> (N, 384)."""
+def minilm_word_vectors(words: Sequence[str], batch_size: int = 256, layer: int = 6) -> np.ndarray:
+    """One 384-d vector per word: the output of MiniLM's transformer layer `layer` (1..6)
+    for the word alone, averaged over its subword tokens (the [CLS] and [SEP] outputs
+    excluded). (N,) words -> (N, 384)."""
     import torch
 
+    if not 1 <= layer <= 6:
+        raise InvalidInputError(f"MiniLM layer must be in 1..6, got {layer}")
     tokenizer, model = _minilm()
     out = np.zeros((len(words), MINILM_DIM), dtype=np.float32)
     for start in range(0, len(words), batch_size):
         chunk = list(words[start : start + batch_size])
         enc = tokenizer(chunk, return_tensors="pt", padding=True)
         with torch.no_grad():
-            hidden = model(**enc).last_hidden_state  # (n, L, 384)
+            hidden = model(**enc, output_hidden_states=True).hidden_states[layer]  # (n, L, 384)
         mask = enc["attention_mask"].clone()
         mask[:, 0] = 0  # [CLS]
         lengths = enc["attention_mask"].sum(dim=1)

@@ -1,4 +1,4 @@
-"""State-noise augmentation: training shows the controller slightly wrong states."""
+"""Training-time noise: slightly wrong states for the controller, unfamiliar word vectors."""
 
 from __future__ import annotations
 
@@ -74,3 +74,42 @@ def observed_states(
             f"observed_states {tuple(obs.shape)} must match states {tuple(batch[K.STATES].shape)}"
         )
     return normalizer(smooth_gripper(obs, gripper_smoothing))
+
+
+def word_offsets(
+    word_mask: torch.Tensor, table: torch.Tensor, scale: float, generator: torch.Generator
+) -> torch.Tensor:
+    """Gaussian offsets for the word vectors of a batch: (B, L) mask, (N, d) vector table ->
+    (B, L, d), per dimension `scale` times the table's std over its words, zero on padding.
+
+    A held-out synonym is a vector the sentence encoder never saw; trained on the
+    vocabulary's exact vectors, the encoder may read any unfamiliar vector as a different
+    sentence, filler words included (a held-out verb alone cost the pick 0.15-0.2). Shown
+    every word a little off, it learns to read the neighbourhood of a word as the word.
+    """
+    if word_mask.ndim != 2 or table.ndim != 2:
+        raise InvalidInputError(
+            f"word_mask must be (B, L) and table (N, d), got {tuple(word_mask.shape)} and "
+            f"{tuple(table.shape)}"
+        )
+    if not (scale >= 0.0):
+        raise InvalidInputError(f"word noise scale must be >= 0, got {scale}")
+    std = table.std(dim=0) if table.shape[0] > 1 else torch.ones(table.shape[1])  # (d,)
+    b, length = word_mask.shape
+    noise = torch.randn(b, length, table.shape[1], generator=generator)  # (B, L, d)
+    return noise * (scale * std) * word_mask.unsqueeze(-1).to(noise.dtype)
+
+
+def word_vectors(
+    policy_words: Callable[[torch.Tensor], torch.Tensor], batch: dict[str, torch.Tensor]
+) -> torch.Tensor:
+    """The batch's word vectors (B, L, d), with the training offsets where the batch has them."""
+    words = policy_words(batch[K.WORD_IDS])  # (B, L, d)
+    if K.WORD_NOISE in batch:
+        noise = batch[K.WORD_NOISE]
+        if noise.shape != words.shape:
+            raise InvalidInputError(
+                f"word_noise {tuple(noise.shape)} must match the word vectors {tuple(words.shape)}"
+            )
+        words = words + noise
+    return words

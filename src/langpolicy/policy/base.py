@@ -50,6 +50,9 @@ class PolicyModule(nn.Module):
     words: WordTable
     normalizer: Normalizer
     has_attention: bool = True
+    reads_word_noise: bool = False
+    """True where forward() adds a batch's WORD_NOISE to the word vectors (the trainer
+    refuses TrainConfig.word_noise for the others rather than ignore it)."""
 
     @property
     def variant(self) -> str:

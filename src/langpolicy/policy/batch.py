@@ -14,6 +14,9 @@ COMMANDS: Final[str] = "commands"  # (B, T, 7) float: the expert's command after
 OBSERVED_STATES: Final[str] = "observed_states"
 """(B, T, 7) float, optional: the states the controller is given, where training perturbs
 them (langpolicy.policy.augment); targets always come from STATES / COMMANDS."""
+WORD_NOISE: Final[str] = "word_noise"
+"""(B, L, d) float, optional (training): offsets added to the frozen word vectors
+(TrainConfig.word_noise, langpolicy.policy.augment.word_offsets); zero on padding."""
 LOSS_STEPS: Final[str] = "loss_steps"
 """(B, K) long, optional (training): the time steps t (each with a successor t + 1) at which
 the heads and the losses are evaluated, a random subset drawn by the trainer

@@ -10,7 +10,7 @@ import torch
 from torch import nn
 
 from langpolicy.errors import InvalidInputError, unknown
-from langpolicy.lang.encoders import ENCODERS, load_glove, minilm_word_vectors
+from langpolicy.lang.encoders import ENCODERS, MINILM_LAYERS, load_glove, minilm_word_vectors
 from langpolicy.lang.tokenize import tokenize
 
 MAX_WORDS = 15
@@ -42,8 +42,8 @@ class WordTable(nn.Module):
     ) -> WordTable:
         """A table over `words` (the training vocabulary), filled from the encoder."""
         vocab = sorted(set(words))
-        if encoder == "minilm":
-            vectors = minilm_word_vectors(vocab)
+        if encoder in MINILM_LAYERS:
+            vectors = minilm_word_vectors(vocab, layer=MINILM_LAYERS[encoder])
             table = cls(encoder, vocab, vectors.shape[1])
         elif encoder == "glove":
             if glove_path is None:
@@ -62,9 +62,10 @@ class WordTable(nn.Module):
     def extend(self, words: Sequence[str]) -> None:
         """Add rows for new words (MiniLM only: the others cannot know them)."""
         new = [w for w in dict.fromkeys(words) if w not in self.index]
-        if not new or self.encoder != "minilm":
+        if not new or self.encoder not in MINILM_LAYERS:
             return
-        vectors = torch.as_tensor(minilm_word_vectors(new), dtype=torch.float32)
+        layer = MINILM_LAYERS[self.encoder]
+        vectors = torch.as_tensor(minilm_word_vectors(new, layer=layer), dtype=torch.float32)
         weight = torch.cat([self.embedding.weight.detach(), vectors])
         self.embedding = nn.Embedding.from_pretrained(weight, freeze=True, padding_idx=PAD)
         for w in new:

@@ -12,7 +12,7 @@ from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.attention import SemanticModel, SemanticModule
-from langpolicy.policy.augment import observed_states
+from langpolicy.policy.augment import observed_states, word_vectors
 from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
@@ -46,6 +46,8 @@ class LanguagePolicy(PolicyModule):
     `loss` (a variant's preset, langpolicy.policy.variants) replaces config.loss; subclasses
     may swap the semantic model through `build_semantic` (the FF-attention ablation).
     """
+
+    reads_word_noise = True
 
     def __init__(
         self, config: PolicyConfig, words: WordTable, loss: LossWeights | None = None
@@ -87,7 +89,7 @@ class LanguagePolicy(PolicyModule):
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """Teacher-forced loss over a batch (see policy.batch for the keys and shapes)."""
         cfg = self.config
-        words = self.words(batch[K.WORD_IDS])  # (B, L, d)
+        words = word_vectors(self.words, batch)  # (B, L, d), noisy in training
         e, attn, logits = self.semantic(
             words,
             batch[K.WORD_MASK],

@@ -11,7 +11,7 @@ from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.attention import SemanticModel
-from langpolicy.policy.augment import observed_states
+from langpolicy.policy.augment import observed_states, word_vectors
 from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
@@ -76,6 +76,8 @@ class FFStepPolicy(PolicyModule):
     next target alone.
     """
 
+    reads_word_noise = True
+
     def __init__(
         self, config: PolicyConfig, words: WordTable, loss: LossWeights | None = None
     ) -> None:
@@ -102,7 +104,7 @@ class FFStepPolicy(PolicyModule):
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """Teacher-forced loss over a batch (see policy.batch for the keys and shapes)."""
-        words = self.words(batch[K.WORD_IDS])  # (B, L, d)
+        words = word_vectors(self.words, batch)  # (B, L, d), noisy in training
         e, attn, logits = self.semantic(
             words,
             batch[K.WORD_MASK],
