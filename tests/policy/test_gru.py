@@ -7,16 +7,16 @@ import torch
 from torch import nn
 
 from langpolicy.policy import gru_native
-from langpolicy.policy.gru import MIN_ROWS_PER_THREAD, _row_ranges, gru_sequence
+from langpolicy.policy.gru import gru_sequence
 
 needs_kernel = pytest.mark.skipif(gru_native.kernel() is None, reason="no C compiler")
 
 
 def _grads(
-    gru: nn.GRU, x: torch.Tensor, h0: torch.Tensor, fn: object, low: float = -1.0
+    gru: nn.GRU, x: torch.Tensor, h0: torch.Tensor, fn: object
 ) -> tuple[torch.Tensor, list[torch.Tensor]]:
     out = fn(gru, x, h0)  # type: ignore[operator]
-    weight = torch.linspace(low, 1.0, out.numel()).view_as(out)  # a loss that mixes steps
+    weight = torch.linspace(-1.0, 1.0, out.numel()).view_as(out)  # a loss that mixes steps
     grads = torch.autograd.grad((out * weight).sum(), [x, h0, *gru.parameters()])
     return out, list(grads)
 
@@ -54,41 +54,6 @@ def test_the_kernel_is_deterministic_run_to_run() -> None:
     second = _grads(gru, x, h0, lambda g, a, b: gru_sequence(g, a, b, native=True))[1]
     for a, b in zip(first, second, strict=True):
         assert torch.equal(a, b)
-
-
-@needs_kernel
-@pytest.mark.parametrize("threads", [2, 3])
-def test_rows_split_over_threads_match_nn_gru_and_repeat_exactly(threads: int) -> None:
-    torch.manual_seed(2)
-    gru = nn.GRU(7, 32, batch_first=True)
-    x = torch.randn(53, 30, 7, requires_grad=True)  # 53 rows: uneven ranges
-    h0 = torch.randn(1, 53, 32, requires_grad=True)
-    # low=0.5: with -1..1 the two halves' parameter gradients (~300) nearly cancel and float
-    # rounding of the partial sums alone exceeds the tolerance
-    ref, ref_grads = _grads(gru, x, h0, lambda g, a, b: g(a, b)[0], low=0.5)
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        assert len(_row_ranges(53)) == threads
-        fn = lambda g, a, b: gru_sequence(g, a, b, native=True)  # noqa: E731
-        out, grads = _grads(gru, x, h0, fn, low=0.5)
-        again = _grads(gru, x, h0, fn, low=0.5)[1]
-    finally:
-        torch.set_num_threads(before)
-    torch.testing.assert_close(out, ref, atol=1e-5, rtol=1e-5)
-    for a, b, c in zip(grads, ref_grads, again, strict=True):
-        torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)
-        assert torch.equal(a, c)
-
-
-def test_small_batches_stay_on_one_thread() -> None:
-    before = torch.get_num_threads()
-    torch.set_num_threads(2)
-    try:
-        assert _row_ranges(MIN_ROWS_PER_THREAD * 2 - 1) == [(0, MIN_ROWS_PER_THREAD * 2 - 1)]
-        assert _row_ranges(64) == [(0, 32), (32, 64)]
-    finally:
-        torch.set_num_threads(before)
 
 
 def test_without_autograd_it_is_the_module_itself() -> None:

@@ -14,9 +14,6 @@ outputs and every gradient against nn.GRU.
 from __future__ import annotations
 
 import ctypes
-import itertools
-from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any, cast
 
 import torch
@@ -89,43 +86,13 @@ class _Recurrence(torch.autograd.Function):
         return d_gi, dh, d_w_hh, d_b_hh
 
 
-def _ptr(t: torch.Tensor, row: int = 0) -> Any:
-    """A float* to row `row` of `t`'s last-but-one dimension (rows of t.shape[-1] floats)."""
-    return ctypes.cast(t.data_ptr() + 4 * row * t.shape[-1], gru_native.FLOAT_P)
-
-
-_POOL: dict[int, ThreadPoolExecutor] = {}
-"""Thread pools by size, made on first use."""
-MIN_ROWS_PER_THREAD = 16
-"""Below this many sequences per thread, one thread does it all (the hand-off costs more)."""
-
-
-def _row_ranges(batch: int) -> list[tuple[int, int]]:
-    """Disjoint ranges of the batch, one per torch intra-op thread (at least
-    MIN_ROWS_PER_THREAD rows each): the sequences are independent, so each range runs its
-    whole recurrence on its own thread (ctypes lets go of the GIL during the call)."""
-    k = max(1, min(torch.get_num_threads(), batch // MIN_ROWS_PER_THREAD))
-    edges = [round(i * batch / k) for i in range(k + 1)]
-    return list(itertools.pairwise(edges))
-
-
-def _run(calls: list[Callable[[], int]], what: str) -> None:
-    """Run the kernel calls, on the shared thread pool where there are several."""
-    if len(calls) == 1:
-        codes = [calls[0]()]
-    else:
-        pool = _POOL.get(len(calls))
-        if pool is None:
-            pool = _POOL[len(calls)] = ThreadPoolExecutor(len(calls), thread_name_prefix="gru")
-        codes = [f.result() for f in [pool.submit(c) for c in calls]]
-    if any(code != 0 for code in codes):
-        raise MemoryError(f"{what} could not allocate its work space")
+def _ptr(t: torch.Tensor) -> Any:
+    return ctypes.cast(t.data_ptr(), gru_native.FLOAT_P)
 
 
 class _NativeRecurrence(torch.autograd.Function):
     """_Recurrence computed by the compiled kernel (gru_kernel.c): the same function, the
-    same saved tensors, without a Python-level op per time step; the batch is split over
-    torch's intra-op threads (deterministic for a given thread count)."""
+    same saved tensors, without a Python-level op per time step."""
 
     @staticmethod
     def forward(
@@ -138,13 +105,9 @@ class _NativeRecurrence(torch.autograd.Function):
         steps, batch, three_h = gi.shape
         hidden = three_h // 3
         out, rz, n, ghn = _forward_buffers(gi, h0)
-
-        def part(lo: int, hi: int) -> Callable[[], int]:
-            ptrs = [_ptr(x, lo) for x in (gi, h0)] + [_ptr(w), _ptr(b)]
-            ptrs += [_ptr(x, lo) for x in (out, rz, n, ghn)]
-            return lambda: int(lib.gru_forward(steps, hi - lo, batch, hidden, *ptrs))
-
-        _run([part(lo, hi) for lo, hi in _row_ranges(batch)], "gru_forward")
+        code = lib.gru_forward(steps, batch, hidden, *map(_ptr, (gi, h0, w, b, out, rz, n, ghn)))
+        if code != 0:
+            raise MemoryError("gru_forward could not allocate its work space")
         ctx.save_for_backward(h0, w, out, rz, n, ghn)
         return out
 
@@ -157,20 +120,19 @@ class _NativeRecurrence(torch.autograd.Function):
         h0, w, out, rz, n, ghn = ctx.saved_tensors
         d_out = d_out.contiguous()
         steps, batch, hidden = out.shape
-        ranges = _row_ranges(batch)
         d_gi = d_out.new_empty(steps, batch, 3 * hidden)
         dh = torch.zeros_like(h0)
-        d_w = w.new_zeros(len(ranges), 3 * hidden, hidden)  # one dW_hh per range, summed below
-        d_b = w.new_zeros(len(ranges), 3 * hidden)
-
-        def part(i: int, lo: int, hi: int) -> Callable[[], int]:
-            ptrs = [_ptr(d_out, lo), _ptr(h0, lo), _ptr(w)]
-            ptrs += [_ptr(x, lo) for x in (out, rz, n, ghn, d_gi, dh)]
-            ptrs += [_ptr(d_w[i]), _ptr(d_b[i])]
-            return lambda: int(lib.gru_backward(steps, hi - lo, batch, hidden, *ptrs))
-
-        _run([part(i, lo, hi) for i, (lo, hi) in enumerate(ranges)], "gru_backward")
-        return d_gi, dh, d_w.sum(0), d_b.sum(0)
+        d_w_hh = torch.zeros_like(w)
+        d_b_hh = w.new_zeros(3 * hidden)
+        code = lib.gru_backward(
+            steps,
+            batch,
+            hidden,
+            *map(_ptr, (d_out, h0, w, out, rz, n, ghn, d_gi, dh, d_w_hh, d_b_hh)),
+        )
+        if code != 0:
+            raise MemoryError("gru_backward could not allocate its work space")
+        return d_gi, dh, d_w_hh, d_b_hh
 
 
 def gru_sequence(

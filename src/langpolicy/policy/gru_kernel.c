@@ -8,9 +8,7 @@
  * gi = W_ih x_t + b_ih (and its gradient) is PyTorch's, for all steps at once; this file
  * holds the sequential part: the forward loop, and the backward loop with dL/dgi, dL/dh0,
  * dL/dW_hh and dL/db_hh. Compiled on first use by langpolicy.policy.gru_native; no Python
- * API, no threads: a call handles B of the S rows of every time step (the pointers start at
- * the first of them), so the caller may run disjoint row ranges on several threads, each
- * with its own dW_hh and db_hh (deterministic for a given split).
+ * API, no threads (deterministic).
  */
 #include <stdlib.h>
 #include <string.h>
@@ -88,9 +86,9 @@ static void gh_rows(int R, int H, const float *const *hp, const float *wt, const
     }
 }
 
-/* gi (T,S,3H), h0 (B,H), w (3H,H), bh (3H) -> out, n, ghn (T,S,H), rz (T,S,2H), for B of
- * the S rows. Returns 0, or -1 if memory ran out. */
-int gru_forward(int T, int B, int S, int H, const float *gi, const float *h0, const float *w,
+/* gi (T,B,3H), h0 (B,H), w (3H,H), bh (3H) -> out, n, ghn (T,B,H), rz (T,B,2H).
+ * Returns 0, or -1 if memory ran out. */
+int gru_forward(int T, int B, int H, const float *gi, const float *h0, const float *w,
                 const float *bh, float *out, float *rz, float *n, float *ghn) {
     const int G = 3 * H;
     float *wt = malloc(sizeof(float) * (size_t)G * H); /* (H, 3H): rows of W_hh^T */
@@ -103,10 +101,10 @@ int gru_forward(int T, int B, int S, int H, const float *gi, const float *h0, co
             const int R = B - b0 < 2 ? B - b0 : 2;
             const float *hp[2];
             for (int i = 0; i < R; i++)
-                hp[i] = t ? out + ((size_t)(t - 1) * S + b0 + i) * H : h0 + (size_t)(b0 + i) * H;
+                hp[i] = t ? out + ((size_t)(t - 1) * B + b0 + i) * H : h0 + (size_t)(b0 + i) * H;
             gh_rows(R, H, hp, wt, bh, acc);
             for (int i = 0; i < R; i++) {
-                const size_t row = (size_t)t * S + b0 + i;
+                const size_t row = (size_t)t * B + b0 + i;
                 const float *restrict g = gi + row * G;
                 const float *restrict gh = acc + i * G;
                 const float *restrict hpi = hp[i];
@@ -173,10 +171,10 @@ static void dw_row(int H, const float *dgh, const float *hp, float *dw) {
     }
 }
 
-/* d_out (T,S,H) and the saved forward tensors -> d_gi (T,S,3H); dh (B,H), dw (3H,H) and
- * db (3H) enter as zeros and leave as dL/dh0 and these B rows' dL/dW_hh and dL/db_hh.
- * Returns 0, or -1 if memory ran out. */
-int gru_backward(int T, int B, int S, int H, const float *d_out, const float *h0, const float *w,
+/* d_out (T,B,H) and the saved forward tensors -> d_gi (T,B,3H); dh (B,H), dw (3H,H) and
+ * db (3H) enter as zeros and leave as dL/dh0, dL/dW_hh and dL/db_hh. Returns 0, or -1 if
+ * memory ran out. */
+int gru_backward(int T, int B, int H, const float *d_out, const float *h0, const float *w,
                  const float *out, const float *rz, const float *n, const float *ghn,
                  float *d_gi, float *dh, float *dw, float *db) {
     const int G = 3 * H;
@@ -186,9 +184,9 @@ int gru_backward(int T, int B, int S, int H, const float *d_out, const float *h0
     float *restrict dgh = tmp + 3 * H; /* (3H) this row's dL/dgh */
     for (int t = T - 1; t >= 0; t--) {
         for (int b = 0; b < B; b++) {
-            const size_t row = (size_t)t * S + b;
+            const size_t row = (size_t)t * B + b;
             const float *restrict hp =
-                t ? out + ((size_t)(t - 1) * S + b) * H : h0 + (size_t)b * H;
+                t ? out + ((size_t)(t - 1) * B + b) * H : h0 + (size_t)b * H;
             const float *restrict r = rz + row * 2 * H;
             const float *restrict z = r + H;
             const float *restrict nb = n + row * H;

@@ -104,7 +104,7 @@ def kernel() -> ctypes.CDLL | None:
             stacklevel=2,
         )
         return None
-    ints = [ctypes.c_int] * 4  # T, B (rows handled), S (rows per step), H
+    ints = [ctypes.c_int] * 3
     lib.gru_forward.argtypes = [*ints, *([FLOAT_P] * 8)]
     lib.gru_backward.argtypes = [*ints, *([FLOAT_P] * 11)]
     lib.gru_forward.restype = lib.gru_backward.restype = ctypes.c_int
