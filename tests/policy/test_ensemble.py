@@ -125,3 +125,53 @@ def test_a_damaged_ensemble_header_is_a_clear_error(tmp_path: Path) -> None:
     save_file(load_file(str(tmp_path / "ens.safetensors")), str(tmp_path / "bad.safetensors"), meta)
     with pytest.raises(CheckpointError, match=r"bad\.safetensors: damaged ensemble header"):
         load_policy(tmp_path / "bad.safetensors")
+
+
+def test_the_phase_combination_reads_every_primitive_at_the_mean_phase() -> None:
+    members = [member(s) for s in (1, 2, 3)]
+    mean = rollout(EnsemblePolicy([member(s) for s in (1, 2, 3)]), steps=6)
+    phase = EnsemblePolicy([member(s) for s in (1, 2, 3)], combine="phase")
+    aligned = rollout(phase, steps=6)
+    # the states are given, so each member's phase runs as in the mean combination
+    for (_, phi_a, _), (_, phi_b, _) in zip(mean[1:], aligned[1:], strict=True):
+        assert phi_a == pytest.approx(phi_b, abs=1e-6)
+    assert not np.allclose(mean[-1][0], aligned[-1][0], atol=1e-6)  # the members' phases differ
+    # by hand: each member's primitive at the mean phase + mean delta_phi, denormalized, averaged
+    phase.reset(FEATURES, MASK, SENTENCE, np.zeros(7))
+    delta = phase._delta.numpy()  # (M,)
+    out = phase.act(np.zeros(7))
+    phis = []
+    for m in members:
+        m.reset(FEATURES, MASK, SENTENCE, np.zeros(7))
+        phis.append(m.act(np.zeros(7)).phi)  # member alone: the same first step
+    assert out.phi == pytest.approx(float(np.mean(phis)), abs=1e-6)
+    at = float(np.mean(phis) + delta.mean())
+    expected = np.mean([_primitive_at(m, at) for m in members], axis=0)
+    np.testing.assert_allclose(out.target, expected, rtol=1e-5, atol=1e-6)
+
+
+def _primitive_at(m: PolicyModule, at: float) -> np.ndarray:
+    """Member m's (just stepped) motor primitive H(at) w_t in raw units."""
+    from langpolicy.policy.model import LanguagePolicy
+
+    assert isinstance(m, LanguagePolicy) and m._hidden is not None and m._e is not None
+    ctl = m.controller
+    with torch.no_grad():
+        x = torch.cat([m._hidden[0], m._e], dim=-1)
+        w = ctl.f_w(x)
+        point = ctl.primitive(torch.tensor([[at]], dtype=w.dtype), w)[0, 0]
+        return m.normalizer.inverse(point).numpy()
+
+
+def test_the_phase_combination_is_saved_and_refused_for_members_not_ours(tmp_path: Path) -> None:
+    save_policy(EnsemblePolicy([member(1), member(2)], "phase"), tmp_path / "p.safetensors")
+    loaded = load_policy(tmp_path / "p.safetensors")
+    assert isinstance(loaded, EnsemblePolicy) and loaded.combine == "phase"
+    export_policy(tmp_path / "p.safetensors", tmp_path / "q.safetensors", {"phase_floor": 0.3})
+    again = load_policy(tmp_path / "q.safetensors")
+    assert isinstance(again, EnsemblePolicy) and again.combine == "phase"
+    mixed = EnsemblePolicy([member(1), member(2, "ff-step")], combine="phase")
+    with pytest.raises(InvalidInputError, match="not all ours"):
+        mixed.reset(FEATURES, MASK, SENTENCE, np.zeros(7))
+    with pytest.raises(InvalidInputError, match="valid: 'mean', 'phase'"):
+        EnsemblePolicy([member(1), member(2)], combine="median")
