@@ -128,9 +128,8 @@ def cmd_policy_export(args: argparse.Namespace) -> int:
 def cmd_policy_ensemble(args: argparse.Namespace) -> int:
     from langpolicy.policy.checkpoint import ensemble_policies
 
-    ensemble = ensemble_policies(args.models, args.out, args.combine)
-    n = len(ensemble.members)
-    print(f"wrote {args.out} (an ensemble of {n} policies, combined by {ensemble.combine})")
+    ensemble = ensemble_policies(args.models, args.out)
+    print(f"wrote {args.out} (an ensemble of {len(ensemble.members)} policies)")
     return 0
 
 
@@ -304,13 +303,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("models", nargs="+", metavar="MODEL", help="two or more trained policies")
     q.add_argument("--out", required=True, metavar="PATH")
-    q.add_argument(
-        "--combine",
-        default="mean",
-        metavar="{mean,phase}",
-        help="mean: of the members' own next targets; phase: of their primitives read at "
-        "the members' mean phase (all members ours); an unknown name lists the valid ones",
-    )
     q.set_defaults(func=cmd_policy_ensemble)
 
     p = sub.add_parser("evaluate", help="closed-loop evaluation on test scenes")

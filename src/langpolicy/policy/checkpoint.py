@@ -36,7 +36,6 @@ def save_policy(
     meta = {"model_version": str(MODEL_VERSION), "extra": json.dumps(extra or {})}
     if isinstance(policy, EnsemblePolicy):
         meta["ensemble"] = json.dumps([_member_header(m) for m in policy.policies()])
-        meta["combine"] = policy.combine
     else:
         meta.update(_member_header(policy))
     save_weights(path, policy, meta)
@@ -70,8 +69,7 @@ def load_policy(path: str | Path, expect: PolicyConfig | None = None) -> PolicyM
     if "ensemble" in meta:
         try:
             headers = json.loads(meta["ensemble"])
-            members = [_build(p, {k: str(v) for k, v in h.items()}) for h in headers]
-            policy = EnsemblePolicy(members, meta.get("combine", "mean"))
+            policy = EnsemblePolicy([_build(p, {k: str(v) for k, v in h.items()}) for h in headers])
         except (ValueError, TypeError, AttributeError, InvalidInputError) as err:
             raise CheckpointError(f"{p}: damaged ensemble header ({err})") from err
         if expect is not None:
@@ -113,18 +111,15 @@ RUNTIME_SETTINGS: tuple[str, ...] = ("phase_floor",)
 """PolicyConfig fields that act at run time only, so a trained policy may change them."""
 
 
-def ensemble_policies(
-    sources: Sequence[str | Path], dst: str | Path, combine: str = "mean"
-) -> EnsemblePolicy:
-    """Write the policies at `sources` as one EnsemblePolicy file at `dst` (`combine`: how
-    their next targets become one, langpolicy.policy.ensemble.COMBINES). Its `extra` keeps
+def ensemble_policies(sources: Sequence[str | Path], dst: str | Path) -> EnsemblePolicy:
+    """Write the policies at `sources` as one EnsemblePolicy file at `dst`. Its `extra` keeps
     each member's (under "members") and the largest step limits, which the evaluation
     reads (max_pick_steps, max_pour_steps)."""
     out = Path(dst).resolve()
     if any(Path(s).resolve() == out for s in sources):
         raise InvalidInputError(f"write the ensemble to a new file, not onto {dst}")
     members = [load_policy(s) for s in sources]
-    ensemble = EnsemblePolicy(members, combine)
+    ensemble = EnsemblePolicy(members)
     extras = [extra_info(s) for s in sources]
     pairs = zip(sources, extras, strict=True)
     extra: dict[str, Any] = {"members": [{"source": str(Path(s).resolve()), **e} for s, e in pairs]}

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from langpolicy.errors import InvalidInputError, unknown
+from langpolicy.errors import InvalidInputError
 from langpolicy.policy.base import ActOutput, PolicyModule, check_state
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.model import LanguagePolicy
@@ -16,11 +16,6 @@ from langpolicy.policy.normalize import Normalizer
 from langpolicy.policy.stacked import StackedControllers
 
 MIN_MEMBERS = 2
-COMBINES: tuple[str, ...] = ("mean", "phase")
-"""How members' next targets become one: "mean" averages each member's own next target;
-"phase" reads every member's motor primitive at the members' mean phase and averages those
-(all members ours): members whose timing differs then agree on *where* in the motion they
-are, so a short peak (the tilt of a partial pour) is not flattened by the average."""
 
 
 class EnsemblePolicy(PolicyModule):
@@ -31,17 +26,14 @@ class EnsemblePolicy(PolicyModule):
     Each member keeps its own sub-task state (its attention, e and recurrent state, its
     monotone phase). Per control step the ensemble sends the mean of the members' next
     targets, reports their mean phase (so the stop rule phi >= 0.95 sees the mean) and their
-    mean attention, and draws their mean predicted trajectory (``combine="phase"``: the
-    members' primitives are read at their mean phase; COMBINES). ``config``, ``words`` and
+    mean attention, and draws their mean predicted trajectory. ``config``, ``words`` and
     ``normalizer`` are the first member's (for callers that read them); every member uses its
     own. Training goes member by member (`langpolicy policy train`); ``forward`` gives the
     members' mean loss, for validation only.
     """
 
-    def __init__(self, members: Sequence[PolicyModule], combine: str = "mean") -> None:
+    def __init__(self, members: Sequence[PolicyModule]) -> None:
         super().__init__()
-        if combine not in COMBINES:
-            raise unknown("ensemble combination", combine, COMBINES)
         if len(members) < MIN_MEMBERS:
             raise InvalidInputError(
                 f"an ensemble needs at least {MIN_MEMBERS} policies, got {len(members)}"
@@ -52,7 +44,6 @@ class EnsemblePolicy(PolicyModule):
                 f"members {nested} are ensembles themselves; list their members instead"
             )
         self.members = nn.ModuleList(members)
-        self.combine = combine
         self.config = members[0].config
         self.has_attention = all(m.has_attention for m in members)
         # sub-task state of the batched path (reset builds it when every member is ours)
@@ -95,13 +86,7 @@ class EnsemblePolicy(PolicyModule):
         attention = [m.reset(features, candidate_mask, sentence, state) for m in members]
         self._attention = np.mean(attention, axis=0)
         self._stacked = None
-        ours_only = all(type(m) is LanguagePolicy for m in members)
-        if self.combine == "phase" and not ours_only:
-            raise InvalidInputError(
-                "the phase-aligned combination reads every member's motor primitive; "
-                f"members {[m.variant for m in members]} are not all ours (use combine='mean')"
-            )
-        if ours_only:
+        if all(type(m) is LanguagePolicy for m in members):
             # stacked afresh per sub-task (cheap), so it always holds the members' weights
             ours = [m for m in members if isinstance(m, LanguagePolicy)]
             e, hidden = [], []
@@ -128,7 +113,6 @@ class EnsemblePolicy(PolicyModule):
                 self._delta,
                 self._phi,
                 horizon,
-                aligned=self.combine == "phase",
             )
             self._phi = phi
             return ActOutput(

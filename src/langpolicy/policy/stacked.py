@@ -63,14 +63,9 @@ class StackedControllers:
         delta: torch.Tensor,
         phi_prev: torch.Tensor | None,
         horizon: int,
-        aligned: bool = False,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """state (D,) raw, hidden (M, H), e (M, E), delta (M,), phi_prev (M,) or None ->
-        targets (M, D) raw, phi (M,), trajectories (M, P, D) raw, new hidden (M, H).
-
-        `aligned`: every member's primitive is read at the members' mean phase (and mean
-        delta_phi) instead of at its own, so the targets are points of the members' planned
-        trajectories at one and the same phase; phi stays per member."""
+        targets (M, D) raw, phi (M,), trajectories (M, P, D) raw, new hidden (M, H)."""
         r = 2.0 * (state.unsqueeze(0) - self.low) / (self.high - self.low) - 1.0  # (M, D)
         gi = torch.baddbmm(self.b_ih.unsqueeze(-1), self.w_ih, r.unsqueeze(-1)).squeeze(-1)
         gh = torch.baddbmm(self.b_hh.unsqueeze(-1), self.w_hh, hidden.unsqueeze(-1)).squeeze(-1)
@@ -85,12 +80,9 @@ class StackedControllers:
         if phi_prev is not None:  # ours' monotone phase, per member
             floor = phi_prev + self.floor * delta
             phi = torch.where(self.monotone, torch.maximum(phi, floor), phi)
-        at, ahead = phi, delta  # (M,): where each member's primitive is read
-        if aligned:
-            at, ahead = phi.mean().expand_as(phi), delta.mean().expand_as(delta)
-        nxt = self.primitive((at + ahead).unsqueeze(-1), w).squeeze(-2)  # (M, D)
+        nxt = self.primitive((phi + delta).unsqueeze(-1), w).squeeze(-2)  # (M, D)
         steps = torch.linspace(0.0, 1.0, horizon).unsqueeze(0)  # (1, P)
-        phases = at.unsqueeze(-1) + (1.0 - at.unsqueeze(-1)) * steps  # (M, P)
+        phases = phi.unsqueeze(-1) + (1.0 - phi.unsqueeze(-1)) * steps  # (M, P)
         traj = self.primitive(phases, w)  # (M, P, D)
         span = (self.high - self.low) / 2.0
         return (
