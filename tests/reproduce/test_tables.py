@@ -232,6 +232,21 @@ def test_other_data_or_another_budget_is_another_run(fakes: Fakes, tmp_path: Pat
     assert spec.key("a") != replace(spec, policy=PolicyConfig(variant="ff-step")).key("a")
 
 
+def test_training_options_added_later_leave_cached_runs_their_keys(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from langpolicy.reproduce.scale import SHIPPED_RECIPE
+    from langpolicy.train import TrainConfig
+
+    spec = runs.TrainSpec(SHIPPED_RECIPE, 12000, budget_minutes=12.0)
+    # the key of this spec before TrainConfig.word_noise existed (langpolicy 5d48f00^)
+    assert spec.key("abc") == "a86ca817143ecacc"
+    assert "word_noise" not in spec.payload("abc")["train"]
+    noisy = replace(TrainConfig(), word_noise=0.5)
+    monkeypatch.setattr(runs.TrainSpec, "train_config", lambda self: noisy)
+    assert spec.payload("abc")["train"]["word_noise"] == 0.5  # set: it enters the key
+
+
 def test_given_data_and_detector_replace_the_generated_ones(
     fakes: Fakes, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -30,6 +30,11 @@ RUNS_VERSION: Final[int] = 1
 Log = Callable[[str], None]
 
 
+LATER_TRAIN_FIELDS: dict[str, Any] = {"word_noise": 0.0}
+"""TrainConfig fields added after table runs were cached, with the value that changes
+nothing: a run's cache key holds them only when set otherwise."""
+
+
 @dataclass(frozen=True)
 class TrainSpec:
     """What a row trains, under which budget: everything its cache key depends on."""
@@ -53,9 +58,13 @@ class TrainSpec:
         )
 
     def payload(self, data: str) -> dict[str, Any]:
+        train = self.train_config().to_dict()
+        for name, off in LATER_TRAIN_FIELDS.items():  # keys of runs made before them stay
+            if train.get(name) == off:
+                del train[name]
         out = {
             "version": RUNS_VERSION,
-            "train": self.train_config().to_dict(),
+            "train": train,
             "episodes": self.episodes,
             "budget_minutes": self.budget_minutes,
             "data": data,
