@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import functools
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Final
 
 import numpy as np
@@ -13,15 +14,14 @@ import numpy as np
 from langpolicy.errors import InvalidInputError, LangPolicyError
 
 MINILM_DIM: Final[int] = 384
-MINILM_LAYERS: Final[dict[str, int]] = {"minilm": 6, "minilm-l1": 1}
+MINILM_LAYERS: Final[Mapping[str, int]] = MappingProxyType({"minilm": 6, "minilm-l1": 1})
 """MiniLM encoder name -> which of its 6 transformer layers gives the word vectors.
 
-"minilm" reads the last layer (the sentence-transformer's output). "minilm-l1" reads the
-first: for a word alone, the deep layers' output drifts toward what a whole *sentence*
-of that word would mean, the first layer's stays lexical. Scored by leave-one-out over the
-generator's *training* synonyms (each word classed by the nearest mean of its classes'
-other words; `docs/policy.md`, "Word vectors"), the first layer classes 78% of them
-right and the last 68%."""
+"minilm" (the default) reads the last layer, the sentence-transformer's output; "minilm-l1"
+the first. Leave-one-out over the generator's training synonyms (benchmarks/word_vectors.py)
+classes 78% of them right from the first layer, 68% from the last, yet policies trained on
+first-layer vectors were less robust to held-out synonyms (docs/policy.md, "Held-out
+synonyms")."""
 ENCODERS: Final[tuple[str, ...]] = (*MINILM_LAYERS, "glove", "trainable")
 
 
