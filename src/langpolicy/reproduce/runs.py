@@ -9,9 +9,10 @@ import hashlib
 import json
 import math
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Final
 
 from langpolicy.policy.config import PolicyConfig
@@ -30,7 +31,7 @@ RUNS_VERSION: Final[int] = 1
 Log = Callable[[str], None]
 
 
-LATER_TRAIN_FIELDS: dict[str, Any] = {"word_noise": 0.0}
+LATER_TRAIN_FIELDS: Final[Mapping[str, Any]] = MappingProxyType({"word_noise": 0.0})
 """TrainConfig fields added after table runs were cached, with the value that changes
 nothing: a run's cache key holds them only when set otherwise."""
 
