@@ -119,9 +119,11 @@ def cmd_policy_train(args: argparse.Namespace) -> int:
 def cmd_policy_export(args: argparse.Namespace) -> int:
     from langpolicy.policy.checkpoint import export_policy
 
-    runtime = {} if args.phase_floor is None else {"phase_floor": args.phase_floor}
+    given = {"phase_floor": args.phase_floor, "phase_ceiling": args.phase_ceiling}
+    runtime = {k: v for k, v in given.items() if v is not None}
     policy = export_policy(args.model, args.out, runtime)
-    print(f"wrote {args.out} (phase_floor {policy.config.phase_floor})")
+    c = policy.config
+    print(f"wrote {args.out} (phase_floor {c.phase_floor}, phase_ceiling {c.phase_ceiling})")
     return 0
 
 
@@ -295,6 +297,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="least phase progress per step, as a share of delta_phi (run time only)",
+    )
+    q.add_argument(
+        "--phase-ceiling",
+        type=float,
+        default=None,
+        help="most phase progress per step, as a share of delta_phi; 0: no limit (run time only)",
     )
     q.set_defaults(func=cmd_policy_export)
     q = psub.add_parser(

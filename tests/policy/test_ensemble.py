@@ -63,6 +63,27 @@ def test_the_ensemble_sends_the_mean_of_its_members_targets_and_phases() -> None
     assert together[0][0].sum() == pytest.approx(1.0, abs=1e-5)
 
 
+def test_the_batched_step_keeps_each_members_phase_ceiling() -> None:
+    def bounded(seed: int, ceiling: float) -> PolicyModule:
+        m = member(seed)
+        with torch.no_grad():  # an untrained phase hardly moves: make it swing with the state
+            for p in m.controller.f_phi.parameters():  # type: ignore[attr-defined]
+                p.mul_(4.0)
+        m.config = PolicyConfig.from_dict({**m.config.to_dict(), "phase_ceiling": ceiling})
+        return m
+
+    ceilings = {1: 0.0, 2: 0.6, 3: 1.0}
+    alone = [rollout(bounded(s, c), steps=25) for s, c in ceilings.items()]
+    ensemble = EnsemblePolicy([bounded(s, c) for s, c in ceilings.items()])
+    together = rollout(ensemble, steps=25)
+    assert ensemble._stacked is not None
+    for t, (target, phi, _) in enumerate(together):
+        np.testing.assert_allclose(target, np.mean([a[t][0] for a in alone], 0), 1e-5, 1e-6)
+        assert phi == pytest.approx(np.mean([a[t][1] for a in alone]), abs=1e-6)
+    free = [phi for _, phi, _ in rollout(bounded(3, 0.0), steps=25)]
+    assert not np.allclose(free, [phi for _, phi, _ in alone[2]])  # the ceiling acted
+
+
 def test_members_without_a_look_ahead_make_the_trajectory_the_next_target() -> None:
     ens = EnsemblePolicy([member(1), member(2, "ff-step")])
     ens.reset(FEATURES, MASK, SENTENCE, np.zeros(7))

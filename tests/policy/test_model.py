@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
+from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.model import LanguagePolicy, smooth_gripper
 
 from .conftest import make_batch, make_policy
@@ -159,6 +161,39 @@ def test_the_phase_floor_comes_from_the_config() -> None:
             assert np.all(steps >= delta * (1 - 1e-4))
         else:  # an untrained phase on a still robot moves less than that
             assert np.any(steps < delta * 0.5)
+
+
+def test_a_phase_ceiling_bounds_every_step_and_zero_leaves_the_phase_free() -> None:
+    from langpolicy.policy.controller import DELTA_SCALE
+
+    features = np.random.default_rng(1).random((6, 5)).astype(np.float32)
+    # a robot that jumps about: the predicted phase would move by more than a delta_phi
+    states = np.random.default_rng(2).uniform(-1, 1, (12, 7))
+    steps_by_ceiling = {}
+    for ceiling in (0.0, 1.0):
+        policy = make_policy(phase_floor=0.5, phase_ceiling=ceiling)
+        with torch.no_grad():  # an untrained phase hardly moves: make it swing with the state
+            for p in policy.controller.f_phi.parameters():
+                p.mul_(20.0)
+        policy.reset(features, np.ones(6, dtype=bool), "pour it all", np.zeros(7))
+        assert policy._e is not None
+        with torch.no_grad():
+            delta = float(DELTA_SCALE * torch.sigmoid(policy.controller.f_delta(policy._e)))
+        steps = np.diff([policy.act(s).phi for s in states])  # (11,)
+        assert np.all(steps >= 0.5 * delta * (1 - 1e-4))  # the floor holds either way
+        steps_by_ceiling[ceiling] = (steps, delta)
+    free, delta = steps_by_ceiling[0.0]
+    bounded, _ = steps_by_ceiling[1.0]
+    assert np.any(free > delta * 1.01)  # the case the ceiling is for
+    assert np.all(bounded <= delta * (1 + 1e-4))
+
+
+@pytest.mark.parametrize(("floor", "ceiling"), [(0.5, 0.4), (0.5, -1.0), (0.5, 11.0)])
+def test_a_phase_ceiling_below_the_floor_or_out_of_range_is_refused(
+    floor: float, ceiling: float
+) -> None:
+    with pytest.raises(InvalidInputError, match="phase_ceiling"):
+        PolicyConfig(phase_floor=floor, phase_ceiling=ceiling)
 
 
 def test_sampled_loss_steps_estimate_the_all_steps_losses() -> None:

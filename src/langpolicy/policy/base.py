@@ -63,6 +63,22 @@ class PolicyModule(nn.Module):
         """Least phase progress per step at run time, as a share of delta_phi."""
         return self.config.phase_floor
 
+    @property
+    def phase_ceiling(self) -> float:
+        """Most phase progress per step at run time, as a share of delta_phi (0: no limit)."""
+        return self.config.phase_ceiling
+
+    def bounded_phase(
+        self, phi: torch.Tensor, phi_prev: torch.Tensor | None, delta: torch.Tensor
+    ) -> torch.Tensor:
+        """The run-time phase: phi_prev + floor delta <= phi_t [<= phi_prev + ceiling delta]."""
+        if phi_prev is None:
+            return phi
+        phi = torch.maximum(phi, phi_prev + self.phase_floor * delta)
+        if self.phase_ceiling > 0.0:
+            phi = torch.minimum(phi, phi_prev + self.phase_ceiling * delta)
+        return phi
+
     def encode_features(self, f: torch.Tensor) -> torch.Tensor:
         """Candidates (..., 5) = [class / 22, box] -> what the model sees (config.feature_dim)."""
         if self.config.class_encoding == "index":

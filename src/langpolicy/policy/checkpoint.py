@@ -107,7 +107,7 @@ def extra_info(path: str | Path) -> dict[str, Any]:
     return out
 
 
-RUNTIME_SETTINGS: tuple[str, ...] = ("phase_floor",)
+RUNTIME_SETTINGS: tuple[str, ...] = ("phase_floor", "phase_ceiling")
 """PolicyConfig fields that act at run time only, so a trained policy may change them."""
 
 

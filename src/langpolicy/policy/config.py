@@ -52,6 +52,11 @@ class PolicyConfig:
     LanguagePolicy.act). 0 leaves the predicted phase as it is. 0.5 beat 1.0 on 100
     validation scenes with the shipped policy (seq 0.79 against 0.75, pick 0.96 against
     0.89): a full delta_phi a step hurries the pick when the arm runs late."""
+    phase_ceiling: float = 0.0
+    """Run time only: phi_t <= phi_{t-1} + phase_ceiling * delta_phi (a deviation; see
+    LanguagePolicy.act); 0 leaves the phase free to jump. Near the top of a pour a tilted
+    state looks like both the way up and the way back, and the predicted phase can race
+    ahead there, turning the cup back before the arm has reached the planned tilt."""
     loss: LossWeights = field(default_factory=LossWeights)
     variant: str = DEFAULT_VARIANT
     """Which model this config builds: a name of langpolicy.policy.variants.VARIANTS ("ours":
@@ -73,6 +78,11 @@ class PolicyConfig:
             raise InvalidInputError(f"trajectory_points must be >= 0, got {self.trajectory_points}")
         if not 0.0 <= self.phase_floor <= 2.0:
             raise InvalidInputError(f"phase_floor must be in [0, 2], got {self.phase_floor}")
+        if self.phase_ceiling != 0.0 and not self.phase_floor <= self.phase_ceiling <= 10.0:
+            raise InvalidInputError(
+                f"phase_ceiling must be 0 (off) or in [phase_floor, 10] = "
+                f"[{self.phase_floor}, 10], got {self.phase_ceiling}"
+            )
         if self.target not in TARGETS:
             raise InvalidInputError(f"target must be one of {TARGETS}, got {self.target!r}")
         if self.class_encoding not in CLASS_ENCODINGS:

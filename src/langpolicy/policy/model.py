@@ -210,9 +210,9 @@ class LanguagePolicy(PolicyModule):
         if self.monotone_phase:
             # Deviation (inference only): the phase never stalls. Where the demonstrations
             # hold still (the pour), the state alone cannot tell the phase, and the
-            # predicted phi can settle on a fixed point; phi_t >= phi_{t-1} + k delta_phi.
-            if self._phi is not None:
-                phi = torch.maximum(phi, self._phi + self.phase_floor * delta)
+            # predicted phi can settle on a fixed point; phi_t >= phi_{t-1} + k delta_phi
+            # (and, with a phase ceiling, does not jump either).
+            phi = self.bounded_phase(phi, self._phi, delta)
             nxt = self.controller.primitive((phi + delta).unsqueeze(-1), w).squeeze(-2)
             self._phi = phi
         phases = torch.linspace(float(phi[0]), 1.0, horizon).unsqueeze(0)  # (1, P)

@@ -34,6 +34,8 @@ class StackedControllers:
         self.low = _stack([m.normalizer.low for m in members])  # (M, D)
         self.high = _stack([m.normalizer.high for m in members])
         self.floor = torch.tensor([m.phase_floor for m in members])  # (M,)
+        ceiling = torch.tensor([m.phase_ceiling for m in members])  # (M,), 0: no limit
+        self.ceiling = torch.where(ceiling > 0, ceiling, torch.tensor(float("inf")))
         self.monotone = torch.tensor([m.monotone_phase for m in members])  # (M,)
         self.primitive = ctrl[0].primitive
 
@@ -79,7 +81,8 @@ class StackedControllers:
         phi = torch.sigmoid(self._mlp(self.f_phi, x)).squeeze(-1)  # (M,)
         if phi_prev is not None:  # ours' monotone phase, per member
             floor = phi_prev + self.floor * delta
-            phi = torch.where(self.monotone, torch.maximum(phi, floor), phi)
+            bounded = torch.minimum(torch.maximum(phi, floor), phi_prev + self.ceiling * delta)
+            phi = torch.where(self.monotone, bounded, phi)
         nxt = self.primitive((phi + delta).unsqueeze(-1), w).squeeze(-2)  # (M, D)
         steps = torch.linspace(0.0, 1.0, horizon).unsqueeze(0)  # (1, P)
         phases = phi.unsqueeze(-1) + (1.0 - phi.unsqueeze(-1)) * steps  # (M, P)

@@ -156,8 +156,7 @@ class FFStepPolicy(PolicyModule):
         r = self.normalizer(torch.as_tensor(check_state(state)).view(1, 1, N_DOF))
         nxt, phi, delta, self._hidden = self.controller(r, self._e, self._hidden)
         phi = phi[:, 0]
-        if self._phi is not None:  # ours' monotone phase (the same stop rule)
-            phi = torch.maximum(phi, self._phi + self.phase_floor * delta)
+        phi = self.bounded_phase(phi, self._phi, delta)  # ours' monotone phase (same stop rule)
         self._phi = phi
         target = self.normalizer.inverse(nxt[0, 0]).numpy().astype(np.float64)
         return ActOutput(
