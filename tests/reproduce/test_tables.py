@@ -242,6 +242,9 @@ def test_training_options_added_later_leave_cached_runs_their_keys(
     # the key of this spec before TrainConfig.word_noise existed (langpolicy 5d48f00^)
     assert spec.key("abc") == "a86ca817143ecacc"
     assert "word_noise" not in spec.payload("abc")["train"]
+    assert "phase_ceiling" not in spec.payload("abc")["train"]["policy"]
+    ceiled = runs.TrainSpec(replace(SHIPPED_RECIPE, phase_ceiling=2.5), 12000, budget_minutes=12.0)
+    assert ceiled.payload("abc")["train"]["policy"]["phase_ceiling"] == 2.5  # set: in the key
     noisy = replace(TrainConfig(), word_noise=0.5)
     monkeypatch.setattr(runs.TrainSpec, "train_config", lambda self: noisy)
     assert spec.payload("abc")["train"]["word_noise"] == 0.5  # set: it enters the key

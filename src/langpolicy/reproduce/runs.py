@@ -34,6 +34,8 @@ Log = Callable[[str], None]
 LATER_TRAIN_FIELDS: Final[Mapping[str, Any]] = MappingProxyType({"word_noise": 0.0})
 """TrainConfig fields added after table runs were cached, with the value that changes
 nothing: a run's cache key holds them only when set otherwise."""
+LATER_POLICY_FIELDS: Final[Mapping[str, Any]] = MappingProxyType({"phase_ceiling": 0.0})
+"""The same for PolicyConfig fields (TrainConfig.policy)."""
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,9 @@ class TrainSpec:
         for name, off in LATER_TRAIN_FIELDS.items():  # keys of runs made before them stay
             if train.get(name) == off:
                 del train[name]
+        for name, off in LATER_POLICY_FIELDS.items():
+            if train["policy"].get(name) == off:
+                del train["policy"][name]
         out = {
             "version": RUNS_VERSION,
             "train": train,
