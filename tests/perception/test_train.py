@@ -40,13 +40,18 @@ def test_a_small_training_run_lowers_the_loss(tmp_path: Path) -> None:
     assert "val_detection_rate" in trainer.history[-1]
 
 
-def test_resume_gives_the_same_weights_as_an_uninterrupted_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize("arm_view_weight", [1.0, 3.0])
+def test_resume_gives_the_same_weights_as_an_uninterrupted_run(
+    tmp_path: Path, arm_view_weight: float
+) -> None:
     images = synthetic_image_set(16)
-    full = DetectorTrainer(_cfg(steps=20), images, None, tmp_path / "full", log=lambda _: None)
+    images.kinds[:4] = 1  # some mid-pick views, which arm_view_weight draws more often
+    cfg = _cfg(steps=20, arm_view_weight=arm_view_weight)
+    full = DetectorTrainer(cfg, images, None, tmp_path / "full", log=lambda _: None)
     full.run()
-    part = DetectorTrainer(_cfg(steps=20), images, None, tmp_path / "part", log=lambda _: None)
+    part = DetectorTrainer(cfg, images, None, tmp_path / "part", log=lambda _: None)
     part.run(until=10)
-    resumed = DetectorTrainer(_cfg(steps=20), images, None, tmp_path / "part", log=lambda _: None)
+    resumed = DetectorTrainer(cfg, images, None, tmp_path / "part", log=lambda _: None)
     resumed.resume()
     assert resumed.step == 10
     resumed.run()
@@ -68,3 +73,22 @@ def test_overrides_name_the_unknown_setting() -> None:
         DetectorTrainConfig().with_overrides(["step=7"])
     with pytest.raises(InvalidInputError, match="key=value"):
         DetectorTrainConfig().with_overrides(["steps"])
+
+
+def test_arm_view_weight_draws_arm_views_more_often_and_is_validated(tmp_path: Path) -> None:
+    import numpy as np
+
+    images = synthetic_image_set(40)
+    images.kinds[:] = 0  # start views ...
+    images.kinds[:10] = 2  # ... and a quarter with the arm in view (pour-start)
+    share = {}
+    for weight in (1.0, 6.0):
+        trainer = DetectorTrainer(
+            _cfg(arm_view_weight=weight), images, None, tmp_path / str(weight)
+        )
+        drawn = np.concatenate([trainer._epoch_order().numpy() for _ in range(50)])
+        share[weight] = float(np.mean(images.kinds[drawn] == 2))
+    assert share[1.0] == pytest.approx(0.25)  # a permutation: each image once per epoch
+    assert 0.6 < share[6.0] < 0.75  # 60 / (60 + 30) = 0.67 expected
+    with pytest.raises(InvalidInputError, match="arm_view_weight"):
+        _cfg(arm_view_weight=0.0)

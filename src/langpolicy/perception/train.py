@@ -16,7 +16,7 @@ import torch
 from langpolicy.errors import InvalidInputError
 from langpolicy.overrides import coerce_override, split_override
 from langpolicy.perception.detector import Detector, load_detector, save_detector
-from langpolicy.perception.images import ImageSet
+from langpolicy.perception.images import FRAME_KINDS, ImageSet
 from langpolicy.perception.network import DetectorNet, NetworkConfig
 from langpolicy.perception.preprocess import from_stored
 from langpolicy.perception.scoring import DetectionScores, score_image, summarize_scores
@@ -44,6 +44,11 @@ class DetectorTrainConfig:
     augment: bool = True
     """Photometric augmentation (image-space gain per image and channel, offset, noise): the
     renders only cover the training lights, a camera in use sees others."""
+    arm_view_weight: float = 1.0
+    """How often, relative to a start view, an image with the arm over the table (mid-pick,
+    pour-start, perturbed) is drawn: the detector's misses are mostly objects the arm hides
+    in part, and those views are a fifth of the set. 1 draws every image once per epoch;
+    otherwise each epoch draws len(set) images with replacement at these weights."""
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -52,6 +57,10 @@ class DetectorTrainConfig:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.lr > 0:
             raise InvalidInputError(f"lr must be > 0, got {self.lr}")
+        if not 0.0 < self.arm_view_weight <= 100.0:
+            raise InvalidInputError(
+                f"arm_view_weight must be in (0, 100], got {self.arm_view_weight}"
+            )
 
     def with_overrides(self, pairs: Sequence[str]) -> DetectorTrainConfig:
         """Apply `key=value` overrides (training settings only)."""
@@ -142,7 +151,7 @@ class DetectorTrainer:
         self.best = -1.0
         self.history: list[dict[str, float]] = []
         self._gen = torch.Generator().manual_seed(cfg.seed)
-        self._order = torch.randperm(len(train), generator=self._gen)
+        self._order = self._epoch_order()
         self._cursor = 0
         self.train_seconds = 0.0
 
@@ -203,10 +212,23 @@ class DetectorTrainer:
         hist = self.out / "history.json"
         self.history = json.loads(hist.read_text()) if hist.is_file() else []
 
+    def _epoch_order(self) -> torch.Tensor:
+        """One epoch's image indices (N,): a permutation, or weighted draws (arm_view_weight)."""
+        n = len(self.train)
+        if self.cfg.arm_view_weight == 1.0:
+            return torch.randperm(n, generator=self._gen)
+        start = FRAME_KINDS.index("start")
+        weights = torch.where(
+            torch.from_numpy(self.train.kinds.astype(np.int64)) == start,
+            1.0,
+            self.cfg.arm_view_weight,
+        )
+        return torch.multinomial(weights, n, replacement=True, generator=self._gen)
+
     def _next_indices(self) -> list[int]:
         n, bs = len(self.train), min(self.cfg.batch_size, len(self.train))
         if self._cursor + bs > n:  # new epoch, new order
-            self._order = torch.randperm(n, generator=self._gen)
+            self._order = self._epoch_order()
             self._cursor = 0
         idx = self._order[self._cursor : self._cursor + bs].tolist()
         self._cursor += bs
