@@ -47,7 +47,7 @@ class DetectorTrainConfig:
     arm_view_weight: float = 1.0
     """How often, relative to a start view, an image with the arm over the table (mid-pick,
     pour-start, perturbed) is drawn: the detector's misses are mostly objects the arm hides
-    in part, and those views are a fifth of the set. 1 draws every image once per epoch;
+    in part, and those views are a third of the default set. 1 draws every image once per epoch;
     otherwise each epoch draws len(set) images with replacement at these weights."""
     network: NetworkConfig = field(default_factory=NetworkConfig)
 

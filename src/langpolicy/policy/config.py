@@ -56,7 +56,9 @@ class PolicyConfig:
     """Run time only: phi_t <= phi_{t-1} + phase_ceiling * delta_phi (a deviation; see
     LanguagePolicy.act); 0 leaves the phase free to jump. Near the top of a pour a tilted
     state looks like both the way up and the way back, and the predicted phase can race
-    ahead there, turning the cup back before the arm has reached the planned tilt."""
+    ahead there; an ensemble's mean then turns the cup back before the arm has reached the
+    planned tilt. 2.5 lifted the shipped ensemble from seq 0.84 to 0.95 on 100 validation
+    scenes; on one policy alone it did not help (0.78 against 0.79), hence the default."""
     loss: LossWeights = field(default_factory=LossWeights)
     variant: str = DEFAULT_VARIANT
     """Which model this config builds: a name of langpolicy.policy.variants.VARIANTS ("ours":

@@ -34,8 +34,7 @@ class StackedControllers:
         self.low = _stack([m.normalizer.low for m in members])  # (M, D)
         self.high = _stack([m.normalizer.high for m in members])
         self.floor = torch.tensor([m.phase_floor for m in members])  # (M,)
-        ceiling = torch.tensor([m.phase_ceiling for m in members])  # (M,), 0: no limit
-        self.ceiling = torch.where(ceiling > 0, ceiling, torch.tensor(float("inf")))
+        self.ceiling = torch.tensor([m.phase_ceiling for m in members])  # (M,), 0: no limit
         self.monotone = torch.tensor([m.monotone_phase for m in members])  # (M,)
         self.primitive = ctrl[0].primitive
 
@@ -81,7 +80,9 @@ class StackedControllers:
         phi = torch.sigmoid(self._mlp(self.f_phi, x)).squeeze(-1)  # (M,)
         if phi_prev is not None:  # ours' monotone phase, per member
             floor = phi_prev + self.floor * delta
-            bounded = torch.minimum(torch.maximum(phi, floor), phi_prev + self.ceiling * delta)
+            bounded = torch.maximum(phi, floor)
+            capped = torch.minimum(bounded, phi_prev + self.ceiling * delta)
+            bounded = torch.where(self.ceiling > 0, capped, bounded)
             phi = torch.where(self.monotone, bounded, phi)
         nxt = self.primitive((phi + delta).unsqueeze(-1), w).squeeze(-2)  # (M, D)
         steps = torch.linspace(0.0, 1.0, horizon).unsqueeze(0)  # (1, P)
