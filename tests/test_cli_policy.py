@@ -131,3 +131,16 @@ def test_policy_export_sets_the_phase_floor(tmp_path: Path) -> None:
     save_policy(make_policy(), src)
     assert main(["policy", "export", str(src), "--out", str(out), "--phase-floor", "0.7"]) == 0
     assert load_policy(out).config.phase_floor == 0.7
+
+
+def test_policy_export_sets_the_phase_ceiling_and_refuses_a_snap_without_sentences(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from langpolicy.policy.checkpoint import load_policy
+
+    src, out = tmp_path / "trained.safetensors", tmp_path / "shipped.safetensors"
+    save_policy(make_policy(), src)
+    assert main(["policy", "export", str(src), "--out", str(out), "--phase-ceiling", "2.5"]) == 0
+    assert load_policy(out).config.phase_ceiling == 2.5
+    assert main(["policy", "export", str(src), "--out", str(out), "--snap-sentence"]) != 0
+    assert "--sentence-bank" in capsys.readouterr().err

@@ -151,3 +151,13 @@ def test_snapshots_keep_the_policy_every_n_steps(tmp_path: Path) -> None:
     assert extra_info(tmp_path / snaps[0])["step"] == 4
     with pytest.raises(ValueError, match="snapshot_every must be >= 0"):
         TrainConfig(snapshot_every=-1)
+
+
+def test_the_trained_policy_keeps_its_training_sentences(tmp_path: Path) -> None:
+    from langpolicy.policy.checkpoint import load_policy
+
+    trainer = Trainer(tiny(5), samples(6), None, tmp_path, log=lambda _: None)
+    trainer.run()
+    want = ("pick up the red cup", "pick up the green cup", "pick up the blue cup")
+    assert trainer.policy.bank.sentences == want
+    assert load_policy(tmp_path / "last.safetensors").bank.sentences == want

@@ -119,11 +119,23 @@ def cmd_policy_train(args: argparse.Namespace) -> int:
 def cmd_policy_export(args: argparse.Namespace) -> int:
     from langpolicy.policy.checkpoint import export_policy
 
-    given = {"phase_floor": args.phase_floor, "phase_ceiling": args.phase_ceiling}
+    given = {
+        "phase_floor": args.phase_floor,
+        "phase_ceiling": args.phase_ceiling,
+        "snap_sentence": args.snap_sentence,
+    }
     runtime = {k: v for k, v in given.items() if v is not None}
-    policy = export_policy(args.model, args.out, runtime)
+    bank = None
+    if args.sentence_bank:
+        from langpolicy.data.dataset import dataset_sentences
+
+        bank = dataset_sentences(args.sentence_bank)
+    policy = export_policy(args.model, args.out, runtime, bank)
     c = policy.config
-    print(f"wrote {args.out} (phase_floor {c.phase_floor}, phase_ceiling {c.phase_ceiling})")
+    print(
+        f"wrote {args.out} (phase_floor {c.phase_floor}, phase_ceiling {c.phase_ceiling}, "
+        f"snap_sentence {c.snap_sentence}, {len(policy.bank)} training sentences)"
+    )
     return 0
 
 
@@ -303,6 +315,19 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="most phase progress per step, as a share of delta_phi; 0: no limit (run time only)",
+    )
+    q.add_argument(
+        "--snap-sentence",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="for a sentence with words never trained on, the controller reads the nearest "
+        "training sentence's embedding (run time only; needs the training sentences)",
+    )
+    q.add_argument(
+        "--sentence-bank",
+        nargs="+",
+        metavar="DATA_DIR",
+        help="the training dataset(s) whose sentences the policy keeps (for --snap-sentence)",
     )
     q.set_defaults(func=cmd_policy_export)
     q = psub.add_parser(

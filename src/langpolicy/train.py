@@ -189,6 +189,7 @@ class Trainer:
             cfg.policy.encoder, training_vocabulary([s["sentence"] for s in samples]), glove_path
         )
         self.policy = build_policy(cfg.policy, words)  # cfg.policy.variant picks the model
+        self.policy.set_sentence_bank([s["sentence"] for s in samples])  # saved with it
         if cfg.word_noise > 0 and not self.policy.reads_word_noise:
             raise InvalidInputError(
                 f"word_noise={cfg.word_noise}: variant {cfg.policy.variant!r} does not read word "

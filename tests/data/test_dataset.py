@@ -141,3 +141,12 @@ def test_an_incomplete_dataset_is_refused(tmp_path: Path, fake_physics: Run) -> 
         fake_physics(GenerateConfig(root, 4, chunk_size=2, progress=False), raise_at=3)
     with pytest.raises(DatasetError, match=r"not complete.*chunk 1"):
         DemonstrationDataset(root)
+
+
+def test_dataset_sentences_are_the_training_splits_distinct_sentences(mixed_splits: Path) -> None:
+    from langpolicy.data.dataset import dataset_sentences
+
+    train = DemonstrationDataset(mixed_splits, DatasetConfig(split="train"))
+    want = list(dict.fromkeys(train[i]["sentence"] for i in range(len(train))))
+    assert dataset_sentences([mixed_splits]) == want  # validation episodes left out
+    assert len(want) == len(set(want)) > 0

@@ -250,3 +250,17 @@ def collate(batch: Sequence[Item]) -> dict[str, Any]:
     if all("image" in b for b in batch):
         out["image"] = torch.stack([b["image"] for b in batch])  # (B, 3, H, W) uint8
     return out
+
+
+def dataset_sentences(roots: Sequence[str | Path]) -> list[str]:
+    """The distinct sentences of the training-split episodes of the datasets, in the order
+    first met (what a policy trained on them keeps as its sentence bank)."""
+    seen: dict[str, None] = {}
+    for root in roots:
+        ds = DemonstrationDataset(root, DatasetConfig(split="train", shuffle_candidates=False))
+        for i in range(len(ds)):
+            seen.setdefault(ds[i]["sentence"], None)
+        ds.close()
+    if not seen:
+        raise DatasetError(f"no training-split episodes in {', '.join(map(str, roots))}")
+    return list(seen)

@@ -77,7 +77,13 @@ class SemanticModel(SemanticModule):
         logits = logits.masked_fill(~candidate_mask, float("-inf"))
         a = torch.softmax(logits, dim=-1)  # (B, C); padded slots get exactly 0
         a = torch.nan_to_num(a, nan=0.0)  # a row with no candidate at all
-        e_prime = torch.einsum("bc,bcf->bf", a, features)  # (B, 5)
-        x = torch.cat([e_prime, s], dim=-1)  # (B, 5 + S)
-        e = x if self.raw_task else torch.relu(self.task(x))
-        return e, a, logits
+        return self.task_embedding(features, a, s), a, logits
+
+    def task_embedding(
+        self, features: torch.Tensor, a: torch.Tensor, s: torch.Tensor
+    ) -> torch.Tensor:
+        """e = ReLU(W [e', s] + b) with e' = sum_i a_i f_i: features (B, C, F), a (B, C),
+        s (B, S) -> (B, E)."""
+        e_prime = torch.einsum("bc,bcf->bf", a, features)  # (B, F)
+        x = torch.cat([e_prime, s], dim=-1)  # (B, F + S)
+        return x if self.raw_task else torch.relu(self.task(x))

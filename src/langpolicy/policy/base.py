@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +16,7 @@ from langpolicy.policy.batch import COMMANDS
 from langpolicy.policy.config import N_CLASSES, PolicyConfig
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.normalize import Normalizer
+from langpolicy.policy.sentence_bank import SentenceBank
 
 INFO_KEYS: tuple[str, ...] = ("loss", "attention_accuracy")
 """What every forward's info dict holds (the trainer logs them; validation keeps the best
@@ -50,6 +52,9 @@ class PolicyModule(nn.Module):
     words: WordTable
     normalizer: Normalizer
     has_attention: bool = True
+    bank: SentenceBank = SentenceBank(())
+    """The distinct training sentences (saved with the policy; `config.snap_sentence` reads
+    them). Empty for a policy saved before it existed; `set_sentence_bank` replaces it."""
     reads_word_noise: bool = False
     """True where forward() adds a batch's WORD_NOISE to the word vectors (the trainer
     refuses TrainConfig.word_noise for the others rather than ignore it)."""
@@ -62,6 +67,13 @@ class PolicyModule(nn.Module):
     def phase_floor(self) -> float:
         """Least phase progress per step at run time, as a share of delta_phi."""
         return self.config.phase_floor
+
+    def set_sentence_bank(self, sentences: Sequence[str]) -> None:
+        self.bank = SentenceBank(sentences)
+
+    def train(self, mode: bool = True) -> PolicyModule:
+        self.bank.forget()  # its embeddings hold the sentence GRU's weights of now
+        return super().train(mode)
 
     @property
     def phase_ceiling(self) -> float:

@@ -35,9 +35,15 @@ def save_policy(
     (an ensemble's: each member's config and vocabulary, under "ensemble")."""
     meta = {"model_version": str(MODEL_VERSION), "extra": json.dumps(extra or {})}
     if isinstance(policy, EnsemblePolicy):
-        meta["ensemble"] = json.dumps([_member_header(m) for m in policy.policies()])
+        members = policy.policies()
+        meta["ensemble"] = json.dumps([_member_header(m) for m in members])
+        banks = {m.bank.sentences for m in members}
+        if len(banks) != 1:
+            raise InvalidInputError("the members of an ensemble must hold the same sentence bank")
+        meta["sentence_bank"] = json.dumps(list(banks.pop()))  # once, for every member
     else:
         meta.update(_member_header(policy))
+        meta["sentence_bank"] = json.dumps(list(policy.bank.sentences))
     save_weights(path, policy, meta)
 
 
@@ -84,6 +90,13 @@ def load_policy(path: str | Path, expect: PolicyConfig | None = None) -> PolicyM
                 f"{p} was trained with config {policy.config.to_dict()}, not the requested "
                 f"{expect.to_dict()}"
             )
+    try:
+        bank = json.loads(meta.get("sentence_bank", "[]"))  # absent: saved before it existed
+    except ValueError as err:
+        raise CheckpointError(f"{p}: damaged sentence bank ({err})") from err
+    if not isinstance(bank, list) or not all(isinstance(t, str) for t in bank):
+        raise CheckpointError(f"{p}: the sentence bank must be a list of sentences")
+    policy.set_sentence_bank(bank)
     load_weights(policy, p, "policy")
     policy.eval()
     return policy
@@ -107,7 +120,7 @@ def extra_info(path: str | Path) -> dict[str, Any]:
     return out
 
 
-RUNTIME_SETTINGS: tuple[str, ...] = ("phase_floor", "phase_ceiling")
+RUNTIME_SETTINGS: tuple[str, ...] = ("phase_floor", "phase_ceiling", "snap_sentence")
 """PolicyConfig fields that act at run time only, so a trained policy may change them."""
 
 
@@ -132,10 +145,14 @@ def ensemble_policies(sources: Sequence[str | Path], dst: str | Path) -> Ensembl
 
 
 def export_policy(
-    src: str | Path, dst: str | Path, runtime: dict[str, float] | None = None
+    src: str | Path,
+    dst: str | Path,
+    runtime: dict[str, Any] | None = None,
+    sentence_bank: Sequence[str] | None = None,
 ) -> PolicyModule:
     """Copy a trained policy to `dst` (e.g. the shipped asset), with run-time-only settings
-    (RUNTIME_SETTINGS) changed; the weights, vocabulary and normalizer stay as trained."""
+    (RUNTIME_SETTINGS) changed and, if given, the training sentences it keeps replaced; the
+    weights, vocabulary and normalizer stay as trained."""
     changes = dict(runtime or {})
     bad = sorted(set(changes) - set(RUNTIME_SETTINGS))
     if bad:
@@ -154,6 +171,14 @@ def export_policy(
         raise InvalidInputError(f"bad run-time setting: {err}") from err
     if isinstance(policy, EnsemblePolicy):
         policy.config = models[0].config
+    if sentence_bank is not None:
+        policy.set_sentence_bank(sentence_bank)
+    for model in models:
+        if model.config.snap_sentence and not len(model.bank):
+            raise InvalidInputError(
+                "snap_sentence needs the training sentences: give the training data "
+                "(--sentence-bank DATA_DIR)"
+            )
     extra = {**extra_info(src), "exported_from": str(Path(src).resolve()), "runtime": changes}
     save_policy(policy, dst, extra)
     return policy

@@ -59,6 +59,12 @@ class PolicyConfig:
     ahead there; an ensemble's mean then turns the cup back before the arm has reached the
     planned tilt. 2.5 lifted the shipped ensemble from seq 0.84 to 0.95 on 100 validation
     scenes; on one policy alone it did not help (0.78 against 0.79), hence the default."""
+    snap_sentence: bool = False
+    """Run time only (a deviation): when a sentence holds a word that no training sentence
+    used, the controller reads e from the embedding s of the nearest training sentence
+    (cosine over s; the policy's `sentence_bank`) instead of the sentence's own; the
+    attention keeps its own s. A new word moves s off what the controller was trained on,
+    which spoils the motion even when the attention picks the right object."""
     loss: LossWeights = field(default_factory=LossWeights)
     variant: str = DEFAULT_VARIANT
     """Which model this config builds: a name of langpolicy.policy.variants.VARIANTS ("ours":

@@ -13,6 +13,7 @@ from langpolicy.policy.base import ActOutput, PolicyModule, check_state
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.model import LanguagePolicy
 from langpolicy.policy.normalize import Normalizer
+from langpolicy.policy.sentence_bank import SentenceBank
 from langpolicy.policy.stacked import StackedControllers
 
 MIN_MEMBERS = 2
@@ -64,6 +65,14 @@ class EnsemblePolicy(PolicyModule):
     @property
     def variant(self) -> str:
         return "ensemble"
+
+    @property
+    def bank(self) -> SentenceBank:  # type: ignore[override]
+        return self.policies()[0].bank
+
+    def set_sentence_bank(self, sentences: Sequence[str]) -> None:
+        for m in self.policies():
+            m.set_sentence_bank(sentences)
 
     def policies(self) -> list[PolicyModule]:
         """The members, typed."""

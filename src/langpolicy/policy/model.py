@@ -233,11 +233,16 @@ def start_subtask(
     `initial_hidden` controller (ours, and the FF-step ablation)."""
     f, m = check_candidates(features, candidate_mask)
     ids, wmask = policy.words.ids([sentence], extend=True, warn=True)
-    e, attn, _ = policy.semantic(
-        policy.words(ids),
-        wmask,
-        policy.encode_features(torch.as_tensor(f).unsqueeze(0)),
-        torch.as_tensor(m).unsqueeze(0),
-    )
+    words = policy.words(ids)  # (1, L, d)
+    feats = policy.encode_features(torch.as_tensor(f).unsqueeze(0))  # (1, C, F)
+    e, attn, _ = policy.semantic(words, wmask, feats, torch.as_tensor(m).unsqueeze(0))
+    if policy.config.snap_sentence:  # a deviation: see PolicyConfig.snap_sentence
+        if not isinstance(policy.semantic, SemanticModel):
+            raise InvalidInputError(
+                f"snap_sentence needs the paper's semantic model; variant "
+                f"{policy.config.variant!r} has {type(policy.semantic).__name__}"
+            )
+        s = policy.semantic.sentence(words, wmask)  # (1, S)
+        e = policy.semantic.task_embedding(feats, attn, policy.bank.snap(policy, sentence, s))
     r0 = policy.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))
     return e, policy.controller.initial_hidden(r0), attn[0].numpy()

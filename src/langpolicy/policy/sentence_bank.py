@@ -1,0 +1,56 @@
+"""The training sentences a policy keeps, and the snap of a new sentence's s onto them."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+
+from langpolicy.errors import InvalidInputError
+from langpolicy.lang.tokenize import tokenize
+
+
+class SentenceBank:
+    """The distinct training sentences, their words, and (per policy weights) their s.
+
+    `snap(policy, sentence, s)`: s itself when every word of the sentence was trained on,
+    otherwise the s of the nearest training sentence by cosine. The embeddings are
+    computed on first use and kept until `forget()` (the policy's weights changed).
+    """
+
+    def __init__(self, sentences: Sequence[str]) -> None:
+        self.sentences = tuple(dict.fromkeys(sentences))
+        self.words = frozenset(w for t in self.sentences for w in tokenize(t))
+        self._s: torch.Tensor | None = None  # (N, S)
+
+    def __len__(self) -> int:
+        return len(self.sentences)
+
+    def forget(self) -> None:
+        self._s = None
+
+    def has_new_words(self, sentence: str) -> bool:
+        return any(w not in self.words for w in tokenize(sentence))
+
+    @torch.no_grad()
+    def embeddings(self, policy: Any) -> torch.Tensor:
+        """s of every bank sentence under `policy`'s sentence GRU: (N, S)."""
+        if self._s is None:
+            ids, mask = policy.words.ids(list(self.sentences))
+            self._s = policy.semantic.sentence(policy.words(ids), mask)
+        return self._s
+
+    @torch.no_grad()
+    def snap(self, policy: Any, sentence: str, s: torch.Tensor) -> torch.Tensor:
+        """s (1, S) -> the s the controller reads (1, S)."""
+        if not self.sentences:
+            raise InvalidInputError(
+                "snap_sentence is on but the policy holds no training sentences; export it "
+                "with `langpolicy policy export ... --sentence-bank DATA_DIR`"
+            )
+        if not self.has_new_words(sentence):
+            return s
+        bank = self.embeddings(policy)
+        j = int(torch.nn.functional.cosine_similarity(bank, s, dim=-1).argmax())
+        return bank[j : j + 1]
