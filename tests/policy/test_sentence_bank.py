@@ -14,7 +14,7 @@ from langpolicy.policy.checkpoint import export_policy, load_policy, read_header
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.ensemble import EnsemblePolicy
 from langpolicy.policy.model import LanguagePolicy, start_subtask
-from langpolicy.policy.sentence_bank import SentenceBank
+from langpolicy.policy.sentence_bank import SNAP_NEIGHBOURS, SentenceBank
 
 from .conftest import make_policy
 
@@ -29,7 +29,7 @@ def snapping(seed: int = 0) -> LanguagePolicy:
     return policy.eval()
 
 
-def test_only_a_sentence_with_a_new_word_is_snapped_to_its_nearest_training_sentence() -> None:
+def test_only_a_sentence_with_a_new_word_is_snapped_to_its_nearest_training_sentences() -> None:
     policy = snapping()
     bank = policy.bank
     assert not bank.has_new_words("pick up the red cup")
@@ -40,8 +40,28 @@ def test_only_a_sentence_with_a_new_word_is_snapped_to_its_nearest_training_sent
         s = policy.semantic.sentence(policy.words(ids), mask)
     assert torch.equal(bank.snap(policy, "pick up the red cup", s), s)  # no new word: itself
     got = bank.snap(policy, "pick up the maroon cup", s)
-    j = int(torch.nn.functional.cosine_similarity(s_bank, s, dim=-1).argmax())
-    assert torch.equal(got, s_bank[j : j + 1])
+    sim = torch.nn.functional.cosine_similarity(s_bank, s, dim=-1)
+    nearest = sim.argsort(descending=True)[:SNAP_NEIGHBOURS]  # all 3 here (fewer than 4)
+    torch.testing.assert_close(got, s_bank[nearest].mean(0, keepdim=True))
+
+
+def test_the_snap_averages_the_nearest_few_of_a_larger_bank() -> None:
+    policy = make_policy(0, snap_sentence=True)
+    many = (
+        [f"pick up the {c} cup" for c in ("red", "green")]
+        + [f"pour {q} into the bowl" for q in ("all", "some")]
+        + ["pick up the cup", "pour into the bowl"]
+    )
+    policy.set_sentence_bank(many)
+    policy.eval()
+    with torch.no_grad():
+        ids, mask = policy.words.ids(["pour all into the maroon bowl"])
+        s = policy.semantic.sentence(policy.words(ids), mask)
+        bank = policy.bank.embeddings(policy)
+        got = policy.bank.snap(policy, "pour all into the maroon bowl", s)
+    top = torch.nn.functional.cosine_similarity(bank, s, dim=-1).topk(SNAP_NEIGHBOURS).indices
+    torch.testing.assert_close(got, bank[top].mean(0, keepdim=True))
+    assert len(many) > SNAP_NEIGHBOURS
 
 
 @torch.no_grad()  # as reset() calls it

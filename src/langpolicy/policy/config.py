@@ -61,10 +61,11 @@ class PolicyConfig:
     scenes; on one policy alone it did not help (0.78 against 0.79), hence the default."""
     snap_sentence: bool = False
     """Run time only (a deviation): when a sentence holds a word that no training sentence
-    used, the controller reads e from the embedding s of the nearest training sentence
-    (cosine over s; the policy's `sentence_bank`) instead of the sentence's own; the
-    attention keeps its own s. A new word moves s off what the controller was trained on,
-    which spoils the motion even when the attention picks the right object."""
+    used, the controller reads e from the mean embedding s of the nearest training
+    sentences (cosine over s; the policy's sentence bank, `policy/sentence_bank.py`)
+    instead of the sentence's own; the attention keeps its own s. A new word moves s off
+    what the controller was trained on, which spoils the motion even when the attention
+    picks the right object."""
     loss: LossWeights = field(default_factory=LossWeights)
     variant: str = DEFAULT_VARIANT
     """Which model this config builds: a name of langpolicy.policy.variants.VARIANTS ("ours":
