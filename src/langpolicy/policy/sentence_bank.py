@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any, Final
 
@@ -26,7 +27,9 @@ class SentenceBank:
 
     def __init__(self, sentences: Sequence[str]) -> None:
         self.sentences = tuple(dict.fromkeys(sentences))
-        self.words = frozenset(w for t in self.sentences for w in tokenize(t))
+        with warnings.catch_warnings():  # training sentences were made to fit
+            warnings.simplefilter("ignore")
+            self.words = frozenset(w for t in self.sentences for w in tokenize(t))
         self._s: torch.Tensor | None = None  # (N, S)
 
     def __len__(self) -> int:
@@ -36,7 +39,9 @@ class SentenceBank:
         self._s = None
 
     def has_new_words(self, sentence: str) -> bool:
-        return any(w not in self.words for w in tokenize(sentence))
+        with warnings.catch_warnings():  # a long sentence was warned about where it was read
+            warnings.simplefilter("ignore")
+            return any(w not in self.words for w in tokenize(sentence))
 
     @torch.no_grad()
     def embeddings(self, policy: Any) -> torch.Tensor:
