@@ -103,8 +103,8 @@ def add_policy_parsers(sub: Any) -> None:
         "--snap-sentence",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="for a sentence with words never trained on, the controller reads the nearest "
-        "training sentence's embedding (run time only; needs the training sentences)",
+        help="for a sentence with words never trained on, the controller reads the mean "
+        "embedding of the nearest training sentences (run time only; needs the sentences)",
     )
     q.add_argument(
         "--sentence-bank",

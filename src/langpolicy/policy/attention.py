@@ -72,12 +72,20 @@ class SemanticModel(SemanticModule):
         features: (B, C, 5) candidates f_i; candidate_mask: (B, C) bool, False = padding.
         """
         s = self.sentence(words, word_mask)  # (B, S)
+        a, logits = self.attend(features, candidate_mask, s)
+        return self.task_embedding(features, a, s), a, logits
+
+    def attend(
+        self, features: torch.Tensor, candidate_mask: torch.Tensor, s: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """a_i = softmax_i(w_a^T f_a([f_i, s])): features (B, C, F), candidate_mask (B, C),
+        s (B, S) -> attention a (B, C) and logits (B, C)."""
         s_rep = s.unsqueeze(1).expand(-1, features.shape[1], -1)  # (B, C, S)
         logits = self.w_a(self.f_a(torch.cat([features, s_rep], dim=-1))).squeeze(-1)  # (B, C)
         logits = logits.masked_fill(~candidate_mask, float("-inf"))
         a = torch.softmax(logits, dim=-1)  # (B, C); padded slots get exactly 0
         a = torch.nan_to_num(a, nan=0.0)  # a row with no candidate at all
-        return self.task_embedding(features, a, s), a, logits
+        return a, logits
 
     def task_embedding(
         self, features: torch.Tensor, a: torch.Tensor, s: torch.Tensor

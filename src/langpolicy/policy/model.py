@@ -235,14 +235,18 @@ def start_subtask(
     ids, wmask = policy.words.ids([sentence], extend=True, warn=True)
     words = policy.words(ids)  # (1, L, d)
     feats = policy.encode_features(torch.as_tensor(f).unsqueeze(0))  # (1, C, F)
-    e, attn, _ = policy.semantic(words, wmask, feats, torch.as_tensor(m).unsqueeze(0))
+    cmask = torch.as_tensor(m).unsqueeze(0)  # (1, C)
+    sem = policy.semantic
     if policy.config.snap_sentence:  # a deviation: see PolicyConfig.snap_sentence
-        if not isinstance(policy.semantic, SemanticModel):
+        if not isinstance(sem, SemanticModel):
             raise InvalidInputError(
                 f"snap_sentence needs the paper's semantic model; variant "
-                f"{policy.config.variant!r} has {type(policy.semantic).__name__}"
+                f"{policy.config.variant!r} has {type(sem).__name__}"
             )
-        s = policy.semantic.sentence(words, wmask)  # (1, S)
-        e = policy.semantic.task_embedding(feats, attn, policy.bank.snap(policy, sentence, s))
+        s = sem.sentence(words, wmask)  # (1, S): the attention reads the sentence's own
+        attn, _ = sem.attend(feats, cmask, s)
+        e = sem.task_embedding(feats, attn, policy.bank.snap(policy, sentence, s))
+    else:
+        e, attn, _ = sem(words, wmask, feats, cmask)
     r0 = policy.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))
     return e, policy.controller.initial_hidden(r0), attn[0].numpy()

@@ -13,8 +13,8 @@ from langpolicy.lang.tokenize import tokenize
 
 SNAP_NEIGHBOURS: Final[int] = 4
 """A snapped s is the mean of this many nearest training sentences' s. On the shipped
-ensemble, 100 validation scenes with held-out synonyms: seq 0.74 with 1, 0.77 with 4, 0.75
-with 12."""
+ensemble, 100 validation scenes with held-out synonyms: seq 0.74 with 1, 0.78 with 4, 0.75
+with 12 (docs/policy.md)."""
 
 
 class SentenceBank:
