@@ -34,6 +34,7 @@ def cmd_policy_export(args: argparse.Namespace) -> int:
         "phase_floor": args.phase_floor,
         "phase_ceiling": args.phase_ceiling,
         "snap_sentence": args.snap_sentence,
+        "commit_attention": args.commit_attention,
     }
     runtime = {k: v for k, v in given.items() if v is not None}
     bank = None
@@ -45,7 +46,8 @@ def cmd_policy_export(args: argparse.Namespace) -> int:
     c = policy.config
     print(
         f"wrote {args.out} (phase_floor {c.phase_floor}, phase_ceiling {c.phase_ceiling}, "
-        f"snap_sentence {c.snap_sentence}, {len(policy.bank)} training sentences)"
+        f"snap_sentence {c.snap_sentence}, commit_attention {c.commit_attention}, "
+        f"{len(policy.bank)} training sentences)"
     )
     return 0
 
@@ -105,6 +107,13 @@ def add_policy_parsers(sub: Any) -> None:
         default=None,
         help="for a sentence with words never trained on, the controller reads the mean "
         "embedding of the nearest training sentences (run time only; needs the sentences)",
+    )
+    q.add_argument(
+        "--commit-attention",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="the controller reads the most attended candidate alone, not the attention's "
+        "blend of candidates (run time only)",
     )
     q.add_argument(
         "--sentence-bank",

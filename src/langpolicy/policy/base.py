@@ -55,6 +55,10 @@ class PolicyModule(nn.Module):
     bank: SentenceBank = SentenceBank(())
     """The distinct training sentences (saved with the policy; `config.snap_sentence` reads
     them). Empty for a policy saved before it existed; `set_sentence_bank` replaces it."""
+    semantic_runtime: bool = False
+    """True where reset honours config.snap_sentence and config.commit_attention and takes
+    `choice` (the paper's semantic model: ours and the FF-step ablation); export refuses
+    them for the others rather than have them ignored."""
     reads_word_noise: bool = False
     """True where forward() adds a batch's WORD_NOISE to the word vectors (the trainer
     refuses TrainConfig.word_noise for the others rather than ignore it)."""

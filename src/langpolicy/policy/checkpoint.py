@@ -120,7 +120,12 @@ def extra_info(path: str | Path) -> dict[str, Any]:
     return out
 
 
-RUNTIME_SETTINGS: tuple[str, ...] = ("phase_floor", "phase_ceiling", "snap_sentence")
+RUNTIME_SETTINGS: tuple[str, ...] = (
+    "phase_floor",
+    "phase_ceiling",
+    "snap_sentence",
+    "commit_attention",
+)
 """PolicyConfig fields that act at run time only, so a trained policy may change them."""
 
 
@@ -174,6 +179,12 @@ def export_policy(
     if sentence_bank is not None:
         policy.set_sentence_bank(sentence_bank)
     for model in models:
+        semantic = [k for k in ("snap_sentence", "commit_attention") if getattr(model.config, k)]
+        if semantic and not model.semantic_runtime:
+            raise InvalidInputError(
+                f"{' and '.join(semantic)} need the paper's semantic model; variant "
+                f"{model.config.variant!r} has none"
+            )
         if model.config.snap_sentence and not len(model.bank):
             raise InvalidInputError(
                 "snap_sentence needs the training sentences: give the training data "

@@ -66,6 +66,12 @@ class PolicyConfig:
     instead of the sentence's own; the attention keeps its own s. A new word moves s off
     what the controller was trained on, which spoils the motion even when the attention
     picks the right object."""
+    commit_attention: bool = False
+    """Run time only (a deviation): the task embedding reads the most attended candidate
+    alone, e' = f_argmax instead of e' = sum_i a_i f_i (an ensemble commits every member to
+    the candidate of their mean attention). Training makes the attention nearly one-hot; a
+    word it never met can split it (0.6 / 0.4 over two cups), and the blend of two boxes is a
+    place where no object stands. The attention reported stays the soft one."""
     loss: LossWeights = field(default_factory=LossWeights)
     variant: str = DEFAULT_VARIANT
     """Which model this config builds: a name of langpolicy.policy.variants.VARIANTS ("ours":

@@ -94,6 +94,15 @@ class EnsemblePolicy(PolicyModule):
         members = self.policies()
         attention = [m.reset(features, candidate_mask, sentence, state) for m in members]
         self._attention = np.mean(attention, axis=0)
+        if self._attention.any() and all(
+            m.semantic_runtime and m.config.commit_attention for m in members
+        ):
+            # every member commits to the candidate of the mean attention, so that no two
+            # members head for different objects (each committed to its own at reset)
+            choice = int(np.argmax(self._attention))
+            for m, a in zip(members, attention, strict=True):
+                if int(np.argmax(a)) != choice:
+                    m.reset(features, candidate_mask, sentence, state, choice=choice)  # type: ignore[call-arg]
         self._stacked = None
         if all(type(m) is LanguagePolicy for m in members):
             # stacked afresh per sub-task (cheap), so it always holds the members' weights

@@ -47,6 +47,8 @@ class LanguagePolicy(PolicyModule):
     may swap the semantic model through `build_semantic` (the FF-attention ablation).
     """
 
+    semantic_runtime = True
+
     reads_word_noise = True
 
     def __init__(
@@ -190,12 +192,18 @@ class LanguagePolicy(PolicyModule):
     # --- inference -----------------------------------------------------------------
     @torch.no_grad()
     def reset(
-        self, features: np.ndarray, candidate_mask: np.ndarray, sentence: str, state: np.ndarray
+        self,
+        features: np.ndarray,
+        candidate_mask: np.ndarray,
+        sentence: str,
+        state: np.ndarray,
+        choice: int | None = None,
     ) -> np.ndarray:
         """Start a sub-task: candidates (C, 5) + mask (C,), the sentence, the start state (7,).
-        Returns the attention over the candidates (C,)."""
+        Returns the attention over the candidates (C,). `choice`: the candidate that
+        `config.commit_attention` commits to (default: the most attended one)."""
         self._e, self._hidden, self._attention = start_subtask(
-            self, features, candidate_mask, sentence, state
+            self, features, candidate_mask, sentence, state, choice
         )
         self._phi = None
         return self._attention.copy()
@@ -226,27 +234,50 @@ class LanguagePolicy(PolicyModule):
 
 
 def start_subtask(
-    policy: Any, features: np.ndarray, candidate_mask: np.ndarray, sentence: str, state: np.ndarray
+    policy: Any,
+    features: np.ndarray,
+    candidate_mask: np.ndarray,
+    sentence: str,
+    state: np.ndarray,
+    choice: int | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
     """The semantic model's task embedding e, the controller's first hidden state (from the
     start state r_0) and the attention (C,), for a policy with ours' semantic model and an
-    `initial_hidden` controller (ours, and the FF-step ablation)."""
+    `initial_hidden` controller (ours, and the FF-step ablation). `choice` (with
+    `config.commit_attention`): the candidate e' reads instead of the most attended one."""
     f, m = check_candidates(features, candidate_mask)
     ids, wmask = policy.words.ids([sentence], extend=True, warn=True)
     words = policy.words(ids)  # (1, L, d)
     feats = policy.encode_features(torch.as_tensor(f).unsqueeze(0))  # (1, C, F)
     cmask = torch.as_tensor(m).unsqueeze(0)  # (1, C)
     sem = policy.semantic
-    if policy.config.snap_sentence:  # a deviation: see PolicyConfig.snap_sentence
+    cfg = policy.config
+    if cfg.snap_sentence or cfg.commit_attention:  # deviations: see PolicyConfig
         if not isinstance(sem, SemanticModel):
             raise InvalidInputError(
-                f"snap_sentence needs the paper's semantic model; variant "
-                f"{policy.config.variant!r} has {type(sem).__name__}"
+                f"snap_sentence and commit_attention need the paper's semantic model; "
+                f"variant {cfg.variant!r} has {type(sem).__name__}"
             )
         s = sem.sentence(words, wmask)  # (1, S): the attention reads the sentence's own
-        attn, _ = sem.attend(feats, cmask, s)
-        e = sem.task_embedding(feats, attn, policy.bank.snap(policy, sentence, s))
+        attn, _ = sem.attend(feats, cmask, s)  # (1, C)
+        s_e = policy.bank.snap(policy, sentence, s) if cfg.snap_sentence else s
+        a_e = committed(attn, cmask, choice) if cfg.commit_attention else attn  # (1, C)
+        e = sem.task_embedding(feats, a_e, s_e)
     else:
         e, attn, _ = sem(words, wmask, feats, cmask)
     r0 = policy.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))
     return e, policy.controller.initial_hidden(r0), attn[0].numpy()
+
+
+def committed(attn: torch.Tensor, cmask: torch.Tensor, choice: int | None = None) -> torch.Tensor:
+    """One-hot (1, C) at `choice`, or at the most attended candidate; no candidate at all
+    keeps the (all-zero) attention."""
+    if not bool(cmask.any()):
+        return attn
+    idx = int(attn[0].argmax()) if choice is None else choice
+    if not 0 <= idx < cmask.shape[1] or not bool(cmask[0, idx]):
+        raise InvalidInputError(
+            f"choice {idx} is not a candidate; candidates are slots "
+            f"{torch.nonzero(cmask[0]).flatten().tolist()}"
+        )
+    return F.one_hot(torch.tensor([idx]), cmask.shape[1]).to(attn.dtype)

@@ -35,7 +35,7 @@ LATER_TRAIN_FIELDS: Final[Mapping[str, Any]] = MappingProxyType({"word_noise": 0
 """TrainConfig fields added after table runs were cached, with the value that changes
 nothing: a run's cache key holds them only when set otherwise."""
 LATER_POLICY_FIELDS: Final[Mapping[str, Any]] = MappingProxyType(
-    {"phase_ceiling": 0.0, "snap_sentence": False}
+    {"phase_ceiling": 0.0, "snap_sentence": False, "commit_attention": False}
 )
 """The same for PolicyConfig fields (TrainConfig.policy)."""
 

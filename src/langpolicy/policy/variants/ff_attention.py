@@ -51,6 +51,7 @@ class FFAttentionPolicy(LanguagePolicy):
     """
 
     has_attention = False
+    semantic_runtime = False  # no attention to commit, no s of the paper's to snap
 
     def build_semantic(self, config: PolicyConfig, words: WordTable) -> SemanticModule:
         return FeedForwardSemantic(words.dim, config)

@@ -76,6 +76,8 @@ class FFStepPolicy(PolicyModule):
     next target alone.
     """
 
+    semantic_runtime = True
+
     reads_word_noise = True
 
     def __init__(
@@ -139,11 +141,17 @@ class FFStepPolicy(PolicyModule):
 
     @torch.no_grad()
     def reset(
-        self, features: np.ndarray, candidate_mask: np.ndarray, sentence: str, state: np.ndarray
+        self,
+        features: np.ndarray,
+        candidate_mask: np.ndarray,
+        sentence: str,
+        state: np.ndarray,
+        choice: int | None = None,
     ) -> np.ndarray:
-        """Start a sub-task; returns the attention over the candidates (C,)."""
+        """Start a sub-task; returns the attention over the candidates (C,). `choice`: as
+        LanguagePolicy.reset."""
         self._e, self._hidden, self._attention = start_subtask(
-            self, features, candidate_mask, sentence, state
+            self, features, candidate_mask, sentence, state, choice
         )
         self._phi = None
         return self._attention.copy()
