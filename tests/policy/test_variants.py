@@ -180,6 +180,9 @@ def test_the_shipped_policy_loads_as_an_ensemble_of_ours() -> None:
     assert len(members) == 4
     assert all(isinstance(m, LanguagePolicy) and m.variant == "ours" for m in members)
     assert {m.config.phase_floor for m in members} == {0.5}
+    # the run-time settings docs/model_card.md describes
+    assert {(m.config.phase_ceiling, m.config.snap_sentence) for m in members} == {(2.5, True)}
+    assert all(m.config.commit_attention for m in members) and len(policy.bank) == 6822
 
 
 def _samples(n: int) -> list[dict[str, object]]:
