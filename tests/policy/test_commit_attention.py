@@ -11,6 +11,7 @@ import torch.nn.functional as F
 
 from langpolicy.cli import main
 from langpolicy.errors import InvalidInputError
+from langpolicy.policy.attention import SemanticModel
 from langpolicy.policy.base import PolicyModule
 from langpolicy.policy.checkpoint import export_policy, load_policy, save_policy
 from langpolicy.policy.config import PolicyConfig
@@ -32,11 +33,13 @@ def committing(seed: int = 0) -> LanguagePolicy:
 
 def e_at(policy: LanguagePolicy, slot: int) -> torch.Tensor:
     """e with the attention one-hot at `slot` and the sentence's own s."""
+    sem = policy.semantic
+    assert isinstance(sem, SemanticModel)
     ids, wmask = policy.words.ids([SENTENCE])
-    s = policy.semantic.sentence(policy.words(ids), wmask)
+    s = sem.sentence(policy.words(ids), wmask)
     feats = policy.encode_features(torch.as_tensor(FEATURES).unsqueeze(0))
     one_hot = F.one_hot(torch.tensor([slot]), len(MASK)).float()
-    return policy.semantic.task_embedding(feats, one_hot, s)  # type: ignore[operator]
+    return sem.task_embedding(feats, one_hot, s)
 
 
 @torch.no_grad()
@@ -83,9 +86,8 @@ def test_ensemble_members_all_commit_to_the_candidate_of_their_mean_attention() 
         assert isinstance(m, LanguagePolicy) and m._e is not None
         torch.testing.assert_close(m._e, e_at(m, choice))
     assert ensemble._stacked is not None
-    torch.testing.assert_close(
-        ensemble._e, torch.cat([e_at(m, choice) for m in ensemble.policies()])
-    )  # type: ignore[arg-type]
+    members = [m for m in ensemble.policies() if isinstance(m, LanguagePolicy)]
+    torch.testing.assert_close(ensemble._e, torch.cat([e_at(m, choice) for m in members]))
 
 
 def test_export_sets_commit_attention_and_refuses_it_without_the_semantic_model(
@@ -108,3 +110,14 @@ def test_export_sets_commit_attention_and_refuses_it_without_the_semantic_model(
         export_policy(
             tmp_path / "rnn.safetensors", tmp_path / "x.safetensors", {"commit_attention": True}
         )
+
+
+def test_a_variant_without_the_semantic_model_refuses_the_setting_at_reset() -> None:
+    torch.manual_seed(0)
+    ff = build_policy(
+        PolicyConfig(encoder="trainable", variant="ff-attention", commit_attention=True),
+        WordTable.build("trainable", VOCAB, dim=16),
+    )
+    ff.normalizer.fit(np.array([[-1.0] * 6 + [0.0], [1.0] * 6 + [1.0]]))
+    with pytest.raises(InvalidInputError, match=r"^commit_attention need.*'ff-attention'"):
+        ff.eval().reset(FEATURES, MASK, SENTENCE, np.zeros(7))

@@ -179,7 +179,7 @@ def export_policy(
     if sentence_bank is not None:
         policy.set_sentence_bank(sentence_bank)
     for model in models:
-        semantic = [k for k in ("snap_sentence", "commit_attention") if getattr(model.config, k)]
+        semantic = model.config.semantic_settings
         if semantic and not model.semantic_runtime:
             raise InvalidInputError(
                 f"{' and '.join(semantic)} need the paper's semantic model; variant "

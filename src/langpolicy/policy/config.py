@@ -113,6 +113,11 @@ class PolicyConfig:
         check_variant(self)
 
     @property
+    def semantic_settings(self) -> list[str]:
+        """The run-time settings that are on and need the paper's semantic model."""
+        return [k for k in ("snap_sentence", "commit_attention") if getattr(self, k)]
+
+    @property
     def feature_dim(self) -> int:
         """What one candidate becomes after the class encoding: 5 or 23 + 4."""
         return 5 if self.class_encoding == "index" else N_CLASSES + 4

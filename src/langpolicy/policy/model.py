@@ -252,10 +252,10 @@ def start_subtask(
     cmask = torch.as_tensor(m).unsqueeze(0)  # (1, C)
     sem = policy.semantic
     cfg = policy.config
-    if cfg.snap_sentence or cfg.commit_attention:  # deviations: see PolicyConfig
+    if cfg.semantic_settings:  # deviations at run time: see PolicyConfig
         if not isinstance(sem, SemanticModel):
             raise InvalidInputError(
-                f"snap_sentence and commit_attention need the paper's semantic model; "
+                f"{' and '.join(cfg.semantic_settings)} need the paper's semantic model; "
                 f"variant {cfg.variant!r} has {type(sem).__name__}"
             )
         s = sem.sentence(words, wmask)  # (1, S): the attention reads the sentence's own
