@@ -28,13 +28,19 @@ class RunReport:
     lines: list[str]
 
 
-def _read(name: str, attention: dict[str, float]) -> tuple[str, str]:
+def attention_line(
+    name: str, attention: dict[str, float], committed: bool = False
+) -> tuple[str, str]:
+    """The most attended candidate id and the line `run` prints for a sub-task; `committed`:
+    the policy acts on that candidate alone (PolicyConfig.commit_attention), which a spread
+    attention's line then says."""
     ranked = sorted(attention.items(), key=lambda kv: -kv[1])
     top, p = ranked[0]
     if p >= CLEAR_ATTENTION:
         return top, f"{name}: attended to {top} ({p:.2f})"
     spread = ", ".join(f"{k} ({v:.2f})" for k, v in ranked[:3])
-    return top, f"{name}: ambiguous or matching no object clearly - attention spread over {spread}"
+    line = f"{name}: ambiguous or matching no object clearly - attention spread over {spread}"
+    return top, line + (f"; the robot went for {top}, the most attended" if committed else "")
 
 
 def run_command(
@@ -83,7 +89,7 @@ def run_command(
     for name, sub in (("pick", outcome.pick), ("pour", outcome.pour)):
         if sub is None:
             continue
-        attended[name], line = _read(name, sub.attention)
+        attended[name], line = attention_line(name, sub.attention, policy.config.commit_attention)
         lines.append(line)
     lines.append(
         f"pick {'succeeded' if outcome.pick_success else 'failed'}; "
