@@ -92,3 +92,18 @@ def test_arm_view_weight_draws_arm_views_more_often_and_is_validated(tmp_path: P
     assert 0.6 < share[6.0] < 0.75  # 60 / (60 + 30) = 0.67 expected
     with pytest.raises(InvalidInputError, match="arm_view_weight"):
         _cfg(arm_view_weight=0.0)
+
+
+def test_positive_radius_reaches_the_batch_targets_and_is_validated() -> None:
+    from langpolicy.perception.train import make_batch
+
+    images = synthetic_image_set(4)
+    grid = TINY_NETWORK.grid
+    one = make_batch(images, [0, 1, 2, 3], grid, positive_radius=0.0)[1]  # heat (B, Hg, Wg)
+    wide = make_batch(images, [0, 1, 2, 3], grid, positive_radius=0.75)[1]
+    n_objects = int((images.classes[:4] >= 0).sum())
+    assert int((one == 1.0).sum()) == n_objects  # CenterNet: the centre's cell alone
+    assert int((wide == 1.0).sum()) > n_objects and bool(((one == 1.0) <= (wide == 1.0)).all())
+    assert DetectorTrainConfig().with_overrides(["positive_radius=0"]).positive_radius == 0.0
+    with pytest.raises(InvalidInputError, match="positive_radius must be in"):
+        _cfg(positive_radius=2.0)

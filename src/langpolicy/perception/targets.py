@@ -8,12 +8,19 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from langpolicy.errors import InvalidInputError
 from langpolicy.perception.detection import Detection, non_max_suppression
 from langpolicy.perception.network import CLS, HEAT, OFFSET, SIZE
 
 CLASS_REGION: float = 0.3
 """Cells whose Gaussian for an object exceeds this learn its class, size and offset too: the
 decoded peak may land a cell off the true centre."""
+POSITIVE_RADIUS: float = 0.75
+"""A cell is a heatmap positive (target 1) when its centre lies within this many cells of the
+object's centre along both axes, besides the cell that holds the centre. With that cell alone
+(radius 0), a centre near a cell border or corner makes the 2 or 4 cells around it equally
+likely positives to the network, which then hedges at a peak near 0.5 on a plainly visible
+object; within 0.75, the nearest cell is always a positive by a margin of a quarter cell."""
 SIZE_WEIGHT: float = 0.2
 OFFSET_WEIGHT: float = 1.0
 CLASS_WEIGHT: float = 1.0
@@ -29,8 +36,16 @@ class Targets:
     offset: np.ndarray  # (2, Hg, Wg) float32 centre minus cell corner, in cells
 
 
-def encode_targets(boxes: np.ndarray, classes: np.ndarray, grid: tuple[int, int]) -> Targets:
-    """Targets of one image from its K boxes (K, 4) normalized and classes (K,)."""
+def encode_targets(
+    boxes: np.ndarray,
+    classes: np.ndarray,
+    grid: tuple[int, int],
+    positive_radius: float = POSITIVE_RADIUS,
+) -> Targets:
+    """Targets of one image from its K boxes (K, 4) normalized and classes (K,);
+    `positive_radius` as POSITIVE_RADIUS (0: the centre's cell alone, as CenterNet)."""
+    if not 0.0 <= positive_radius < 1.5:
+        raise InvalidInputError(f"positive_radius must be in [0, 1.5) cells, got {positive_radius}")
     hg, wg = grid
     heat = np.zeros((hg, wg), dtype=np.float32)
     best = np.zeros((hg, wg), dtype=np.float32)  # the Gaussian that owns each cell
@@ -47,6 +62,8 @@ def encode_targets(boxes: np.ndarray, classes: np.ndarray, grid: tuple[int, int]
         sx, sy = max(0.5, w / 6), max(0.5, h / 6)
         g = np.exp(-((xs + 0.5 - cx) ** 2 / (2 * sx**2) + (ys + 0.5 - cy) ** 2 / (2 * sy**2)))
         g[i, j] = 1.0
+        near = (np.abs(xs + 0.5 - cx) < positive_radius) & (np.abs(ys + 0.5 - cy) < positive_radius)
+        g[near] = 1.0
         heat = np.maximum(heat, g)
         own = (g > CLASS_REGION) & (g > best)
         best = np.where(own, g, best)

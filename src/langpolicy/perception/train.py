@@ -20,7 +20,12 @@ from langpolicy.perception.images import FRAME_KINDS, ImageSet
 from langpolicy.perception.network import DetectorNet, NetworkConfig
 from langpolicy.perception.preprocess import from_stored
 from langpolicy.perception.scoring import DetectionScores, score_image, summarize_scores
-from langpolicy.perception.targets import decode, detection_loss, encode_targets
+from langpolicy.perception.targets import (
+    POSITIVE_RADIUS,
+    decode,
+    detection_loss,
+    encode_targets,
+)
 from langpolicy.weights import load_state, save_state
 
 
@@ -49,6 +54,10 @@ class DetectorTrainConfig:
     pour-start, perturbed) is drawn: the detector's misses are mostly objects the arm hides
     in part, and those views are a third of the default set. 1 draws every image once per epoch;
     otherwise each epoch draws len(set) images with replacement at these weights."""
+    positive_radius: float = POSITIVE_RADIUS
+    """Heatmap positives: the cells within this many cells of an object's centre along both
+    axes (targets.POSITIVE_RADIUS); 0 gives the centre's cell alone, as the detector shipped
+    before session 9 was trained."""
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -57,6 +66,10 @@ class DetectorTrainConfig:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.lr > 0:
             raise InvalidInputError(f"lr must be > 0, got {self.lr}")
+        if not 0.0 <= self.positive_radius < 1.5:
+            raise InvalidInputError(
+                f"positive_radius must be in [0, 1.5) cells, got {self.positive_radius}"
+            )
         if not 0.0 < self.arm_view_weight <= 100.0:
             raise InvalidInputError(
                 f"arm_view_weight must be in (0, 100], got {self.arm_view_weight}"
@@ -95,13 +108,17 @@ def augment(x: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
 
 
 def make_batch(
-    images: ImageSet, idx: Sequence[int], grid: tuple[int, int]
+    images: ImageSet,
+    idx: Sequence[int],
+    grid: tuple[int, int],
+    positive_radius: float = POSITIVE_RADIUS,
 ) -> tuple[torch.Tensor, ...]:
     """Images (B, 3, h, w) and the targets heat (B, Hg, Wg), cls, size, offset."""
     targets = []
     for i in idx:
         keep = images.classes[i] >= 0
-        targets.append(encode_targets(images.boxes[i][keep], images.classes[i][keep], grid))
+        boxes, classes = images.boxes[i][keep], images.classes[i][keep]
+        targets.append(encode_targets(boxes, classes, grid, positive_radius))
     return (
         from_stored(images.images[list(idx)]),
         torch.from_numpy(np.stack([t.heat for t in targets])),
@@ -252,7 +269,7 @@ class DetectorTrainer:
             for g in self.opt.param_groups:
                 g["lr"] = self._lr()
             x, heat, cls, size, offset = make_batch(
-                self.train, self._next_indices(), cfg.network.grid
+                self.train, self._next_indices(), cfg.network.grid, cfg.positive_radius
             )
             if cfg.augment:
                 x = augment(x, self._gen)
