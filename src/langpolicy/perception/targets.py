@@ -36,6 +36,13 @@ class Targets:
     offset: np.ndarray  # (2, Hg, Wg) float32 centre minus cell corner, in cells
 
 
+def check_positive_radius(value: float) -> float:
+    """`value` if it is a valid positive radius (cells), else an error naming the range."""
+    if not 0.0 <= value < 1.5:
+        raise InvalidInputError(f"positive_radius must be in [0, 1.5) cells, got {value}")
+    return value
+
+
 def encode_targets(
     boxes: np.ndarray,
     classes: np.ndarray,
@@ -44,8 +51,7 @@ def encode_targets(
 ) -> Targets:
     """Targets of one image from its K boxes (K, 4) normalized and classes (K,);
     `positive_radius` as POSITIVE_RADIUS (0: the centre's cell alone, as CenterNet)."""
-    if not 0.0 <= positive_radius < 1.5:
-        raise InvalidInputError(f"positive_radius must be in [0, 1.5) cells, got {positive_radius}")
+    check_positive_radius(positive_radius)
     hg, wg = grid
     heat = np.zeros((hg, wg), dtype=np.float32)
     best = np.zeros((hg, wg), dtype=np.float32)  # the Gaussian that owns each cell

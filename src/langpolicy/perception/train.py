@@ -22,6 +22,7 @@ from langpolicy.perception.preprocess import from_stored
 from langpolicy.perception.scoring import DetectionScores, score_image, summarize_scores
 from langpolicy.perception.targets import (
     POSITIVE_RADIUS,
+    check_positive_radius,
     decode,
     detection_loss,
     encode_targets,
@@ -66,10 +67,7 @@ class DetectorTrainConfig:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.lr > 0:
             raise InvalidInputError(f"lr must be > 0, got {self.lr}")
-        if not 0.0 <= self.positive_radius < 1.5:
-            raise InvalidInputError(
-                f"positive_radius must be in [0, 1.5) cells, got {self.positive_radius}"
-            )
+        check_positive_radius(self.positive_radius)
         if not 0.0 < self.arm_view_weight <= 100.0:
             raise InvalidInputError(
                 f"arm_view_weight must be in (0, 100], got {self.arm_view_weight}"
