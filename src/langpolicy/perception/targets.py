@@ -36,11 +36,10 @@ class Targets:
     offset: np.ndarray  # (2, Hg, Wg) float32 centre minus cell corner, in cells
 
 
-def check_positive_radius(value: float) -> float:
-    """`value` if it is a valid positive radius (cells), else an error naming the range."""
+def check_positive_radius(value: float) -> None:
+    """An error naming the valid range unless `value` is a valid positive radius (cells)."""
     if not 0.0 <= value < 1.5:
         raise InvalidInputError(f"positive_radius must be in [0, 1.5) cells, got {value}")
-    return value
 
 
 def encode_targets(
