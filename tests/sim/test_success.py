@@ -160,17 +160,16 @@ def test_pour_success_rule(
     assert not ParticleCounts(total, in_cup, {"other": in_target}).pour_success("target")
 
 
-def test_success_constants_are_echoed() -> None:
+def test_success_constants_are_the_documented_rule() -> None:
+    # README / docs/benchmark.md: lifted >= 5 cm for 1 s; >= 10% left the cup, > half in target
     assert SUCCESS_CONSTANTS == {
-        "pick_min_lift_m": PICK_MIN_LIFT_M,
-        "pick_hold_s": PICK_HOLD_S,
-        "pour_min_left_fraction": POUR_MIN_LEFT_FRACTION,
-        "pour_min_in_target_fraction": POUR_MIN_IN_TARGET_FRACTION,
+        "pick_min_lift_m": 0.05,
+        "pick_hold_s": 1.0,
+        "pour_min_left_fraction": 0.10,
+        "pour_min_in_target_fraction": 0.5,
     }
-    assert SUCCESS_CONSTANTS["pick_min_lift_m"] == 0.05
-    assert SUCCESS_CONSTANTS["pick_hold_s"] == 1.0
-    assert SUCCESS_CONSTANTS["pour_min_left_fraction"] == 0.10
-    assert SUCCESS_CONSTANTS["pour_min_in_target_fraction"] == 0.5
+    assert (PICK_MIN_LIFT_M, PICK_HOLD_S) == (0.05, 1.0)
+    assert (POUR_MIN_LEFT_FRACTION, POUR_MIN_IN_TARGET_FRACTION) == (0.10, 0.5)
 
 
 def test_pick_is_not_successful_at_rest() -> None:
@@ -198,16 +197,22 @@ def test_pick_needs_the_grip_not_just_the_lift() -> None:
     assert not pick.update()
 
 
-def test_pick_succeeds_after_one_second_held_and_lifted_and_stays_succeeded() -> None:
+def _scripted_pick(readings: dict[str, object]) -> PickDetector:
     pick = PickDetector(_world(), CUP)
-    assert pick.needed_steps == 20
-    state = {"held": True, "lift": PICK_MIN_LIFT_M}
-    pick.held = lambda: state["held"]  # type: ignore[method-assign]
-    pick.lift = lambda: state["lift"]  # type: ignore[method-assign]
+    pick.held = lambda: bool(readings["held"])  # type: ignore[method-assign]
+    pick.lift = lambda: float(readings["lift"])  # type: ignore[method-assign]
+    return pick
+
+
+def test_pick_succeeds_after_one_second_held_and_lifted_and_stays_succeeded() -> None:
+    state: dict[str, object] = {"held": True, "lift": 0.08}
+    pick = _scripted_pick(state)
+    assert pick.needed_steps == 20  # 1 s at 20 Hz
     for _ in range(19):
         assert not pick.update()
-    state["lift"] = PICK_MIN_LIFT_M - 1e-4  # one low step breaks the streak
+    state["lift"] = 0.0499  # one low step breaks the streak
     assert not pick.update()
+    assert pick.streak == 0
     state["lift"] = 0.08
     results = [pick.update() for _ in range(20)]
     assert results == [False] * 19 + [True]
@@ -216,10 +221,50 @@ def test_pick_succeeds_after_one_second_held_and_lifted_and_stays_succeeded() ->
     assert pick.streak == 0
 
 
+@pytest.mark.parametrize(("lift", "success"), [(0.05, True), (0.0499, False), (0.0501, True)])
+def test_a_lift_of_exactly_5_cm_counts(lift: float, success: bool) -> None:
+    pick = _scripted_pick({"held": True, "lift": lift})
+    results = [pick.update() for _ in range(20)]
+    assert results == [False] * 19 + [success]
+
+
+@pytest.mark.parametrize(("steps", "success"), [(19, False), (20, True)])
+def test_the_hold_needs_twenty_steps_in_a_row(steps: int, success: bool) -> None:
+    state: dict[str, object] = {"held": True, "lift": 0.06}
+    pick = _scripted_pick(state)
+    assert [pick.update() for _ in range(steps)][-1] is success
+    state["held"] = False  # the grip lost: the streak restarts
+    assert pick.update() is success and pick.streak == 0
+
+
+def test_held_needs_both_fingers_and_a_closing_command(monkeypatch: pytest.MonkeyPatch) -> None:
+    import langpolicy.sim.success as success
+
+    w = _world()
+    pick = PickDetector(w, CUP)
+    touch = {"v": (True, True)}
+    monkeypatch.setattr(success, "fingers_touch", lambda world, oid: touch["v"])
+    for g, both in ((1.0, True), (0.51, True), (0.5, False), (0.0, False)):
+        w.apply_action(np.r_[HOME_QPOS, g])
+        assert pick.held() is both, g  # g > 0.5 closes
+    w.apply_action(np.r_[HOME_QPOS, 1.0])
+    for fingers in ((True, False), (False, True), (False, False)):
+        touch["v"] = fingers
+        assert not pick.held(), fingers
+
+
 def test_tool_distances_cover_every_object() -> None:
     w = _world()
     dist = tool_distances(w)
     assert set(dist) == set(w.scene.ids)
-    for oid, d in dist.items():
-        assert d == pytest.approx(np.linalg.norm(w.tool_position - w.object_position(oid)))
-        assert d > 0.05
+    assert all(d > 0.05 for d in dist.values())
+
+
+def test_tool_distance_of_an_object_placed_at_a_known_offset() -> None:
+    w = _world()
+    tool = w.tool_position
+    adr = w.model.joint(CUP).qposadr[0]
+    w.data.qpos[adr : adr + 3] = tool + np.array([0.02, -0.03, -0.06])  # a 2-3-6-7 triangle
+    mujoco.mj_forward(w.model, w.data)
+    assert tool_distances(w)[CUP] == pytest.approx(0.07, abs=1e-9)
+    assert np.allclose(w.tool_position, tool)  # moving the cup left the arm alone
