@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from langpolicy.errors import InvalidInputError
 from langpolicy.evaluate.metrics import (
     QDIF_THRESHOLDS,
     joint_mae,
@@ -151,3 +152,109 @@ def test_mae_resamples_both_trajectories_to_normalized_time() -> None:
     shifted = fast + np.array([0.1] * 6 + [5.0])  # the gripper channel is not a joint
     assert joint_mae(slow, shifted) == pytest.approx(0.1)
     assert joint_mae(slow, np.zeros((0, 7))) is None
+
+
+def test_seq_needs_both_and_pour_given_pick_counts_only_picked_episodes() -> None:
+    # a pour that succeeds after a failed pick (the cup knocked into the bowl): pour, not seq
+    lucky = episode(False, True, grasp=None)
+    eps = [lucky, episode(True, False, in_target=4), episode(True, True), never_grasp()]
+    m = summarize(eps)
+    assert (m["pick"]["rate"], m["pour"]["rate"], m["seq"]["rate"]) == (0.5, 0.5, 0.25)
+    assert m["pour_given_pick"]["rate"] == 0.5 and m["pour_given_pick"]["n"] == 2
+    only_lucky = summarize([lucky])
+    assert only_lucky["seq"]["rate"] == 0.0 and only_lucky["pour"]["rate"] == 1.0
+    assert only_lucky["pour_given_pick"] == {"rate": 0.0, "ci95": [0.0, 1.0], "n": 0}
+
+
+def test_the_quantity_thresholds_are_the_documented_ones() -> None:
+    # README: "some" 0.125-0.70, "all" >= 0.90 (the range of the expert's own pours)
+    assert QDIF_THRESHOLDS == {"some": (0.125, 0.70), "all": (0.90, 1.0)}
+
+
+@pytest.mark.parametrize(
+    ("quantity", "fraction", "matches"),
+    [
+        ("some", 0.1249, False),
+        ("some", 0.125, True),  # 3 of 24 particles
+        ("some", 2 / 24, False),
+        ("some", 0.375, True),
+        ("some", 16 / 24, True),
+        ("some", 0.70, True),
+        ("some", 0.7001, False),
+        ("some", 17 / 24, False),
+        ("some", 1.0, False),
+        ("all", 0.8999, False),
+        ("all", 21 / 24, False),
+        ("all", 0.90, True),
+        ("all", 22 / 24, True),
+        ("all", 1.0, True),
+        ("all", 0.5, False),
+        ("all", 0.0, False),
+        ("some", 0.0, False),
+    ],
+)
+def test_quantity_rule_on_both_sides_of_each_edge(
+    quantity: str, fraction: float, matches: bool
+) -> None:
+    assert quantity_matches(quantity, fraction) is matches
+    rec = episode(True, True, quantity=quantity)
+    rec["poured_fraction"] = fraction
+    assert summarize([rec])["qdif"]["rate"] == float(matches)
+
+
+def test_an_unknown_quantity_is_refused() -> None:
+    with pytest.raises(InvalidInputError, match="quantity"):
+        quantity_matches("half", 0.5)
+
+
+@pytest.mark.parametrize(
+    ("k", "n", "lo", "hi"),
+    [
+        # z = 1.96: the closed forms z^2 / (n + z^2) and n / (n + z^2) at k = 0 and k = n
+        (0, 10, 0.0, 3.841459 / 13.841459),
+        (10, 10, 10 / 13.841459, 1.0),
+        (8, 10, 0.490162, 0.943318),  # the textbook example
+        (50, 100, 0.403832, 0.596168),
+        (1, 2, 0.094531, 0.905469),
+    ],
+)
+def test_wilson_against_hand_computed_values(k: int, n: int, lo: float, hi: float) -> None:
+    got = wilson(k, n)
+    assert got[0] == pytest.approx(lo, abs=2e-6) and got[1] == pytest.approx(hi, abs=2e-6)
+
+
+def test_rate_of_no_episodes_and_of_all_of_them() -> None:
+    assert rate([]) == {"rate": 0.0, "ci95": [0.0, 1.0], "n": 0}
+    r = rate([True] * 4)
+    assert r["rate"] == 1.0 and r["ci95"] == pytest.approx([4 / 7.841459, 1.0])
+
+
+def test_pin_takes_an_episode_that_poured_a_single_particle() -> None:
+    one = episode(True, False, in_cup=23, in_target=1)
+    dry = episode(True, False, in_cup=24, in_target=0)
+    m = summarize([one, dry])
+    assert m["pin"] == {"mean": 1.0, "n": 1}
+
+
+def test_resample_interpolates_linearly_and_repeats_a_single_state() -> None:
+    two = np.array([[0.0, 10.0], [1.0, 20.0]])
+    out = resample(two, 5)
+    assert out[:, 0].tolist() == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert out[:, 1].tolist() == [10.0, 12.5, 15.0, 17.5, 20.0]
+    assert resample([[3.0, 4.0]], 3).tolist() == [[3.0, 4.0]] * 3
+    with pytest.raises(InvalidInputError):
+        resample(np.zeros((0, 2)))
+    with pytest.raises(InvalidInputError):
+        resample(np.zeros(4))
+
+
+def test_counts_of_blowups_and_timeouts_and_the_echoed_rule() -> None:
+    eps = [episode(False, False, status=s) for s in ("ok", "timeout", "timeout", "blowup")]
+    m = summarize(eps)
+    assert (m["n"], m["n_blowup"], m["n_timeout"]) == (4, 1, 2)
+    assert m["success_constants"] == {
+        "pick_min_lift_m": 0.05,
+        "pick_hold_s": 1.0,
+        "pour_min_left_fraction": 0.10,
+        "pour_min_in_target_fraction": 0.5,
+    }

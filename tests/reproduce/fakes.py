@@ -32,13 +32,26 @@ def episode(seed: int, pick: bool, pour: bool, features: str = "C") -> dict[str,
     }
 
 
-def metrics(n: int, seq_share: float = 0.5, seed: int = 0) -> dict[str, Any]:
-    """metrics.json of `n` episodes, about `seq_share` of them fully successful."""
+def flags(n: int, seq_share: float = 0.5, seed: int = 0) -> list[tuple[bool, bool]]:
+    """(pick, pour) of `n` episodes: about `seq_share` both, and the other kinds too (a pick
+    alone, a pour after a failed pick, neither), so that Seq, Pick and Pour all differ."""
     rng = np.random.default_rng(seed)
-    records = []
+    out = []
     for i in range(n):
         ok = bool(rng.random() < seq_share)
-        records.append(episode(1_000_000 + i, pick=ok or i % 2 == 0, pour=ok, features="C"))
-    m = summarize(records)
+        out.append((ok or i % 4 in (0, 2), ok or i % 4 == 1))
+    return out
+
+
+def records(n: int, seq_share: float = 0.5, seed: int = 0) -> list[dict[str, Any]]:
+    return [
+        episode(1_000_000 + i, pick=pick, pour=pour, features="C")
+        for i, (pick, pour) in enumerate(flags(n, seq_share, seed))
+    ]
+
+
+def metrics(n: int, seq_share: float = 0.5, seed: int = 0) -> dict[str, Any]:
+    """metrics.json of `n` episodes, about `seq_share` of them fully successful."""
+    m = summarize(records(n, seq_share, seed))
     m["n_skipped"] = 0
     return m

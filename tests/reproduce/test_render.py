@@ -9,7 +9,7 @@ from typing import Any
 from langpolicy.reproduce.render import cell, format_results, row_values
 from langpolicy.reproduce.tables import write_table
 
-from .fakes import metrics
+from .fakes import flags, metrics
 
 RESULTS: dict[str, Any] = {
     "table": "table1",
@@ -92,6 +92,14 @@ def test_the_cells_of_dst_and_feature_columns() -> None:
 
 def test_row_values_read_every_column_from_a_metrics_file() -> None:
     v = row_values(metrics(20, seq_share=0.5))
+    want = flags(20, seq_share=0.5)  # counted here, not by summarize
+    pick, pour = sum(a for a, _ in want), sum(b for _, b in want)
+    seq = sum(a and b for a, b in want)
+    assert pick != seq != pour  # the fakes tell the three apart
+    assert (v["Pick"]["rate"], v["Pour"]["rate"], v["Seq"]["rate"]) == (
+        pick / 20, pour / 20, seq / 20,
+    )  # fmt: skip
+    assert v["C"] == {"rate": pour / 20, "n": 20}
     assert set(v) == {
         "Pick", "Pour", "Seq", "QDif", "Dtc", "MAE", "Dst", "PIn",
         "None", "C", "S", "F", "C+S", "C+F", "S+F", "C+S+F",
