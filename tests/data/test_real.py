@@ -7,7 +7,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -63,21 +62,27 @@ def test_kill_9_mid_run_then_resume_gives_the_same_dataset(
     root = tmp_path / "killed"
     argv = ["generate", "--out", str(root), "--episodes", str(REAL_EPISODES)]
     argv += ["--seed", str(REAL_SEED), "--chunk-size", "2", "--no-progress"]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "langpolicy.cli", *argv],
+    # The child kills itself (SIGKILL) as soon as its first chunk is on disk: the same
+    # point every time, with no clock involved.
+    child = (
+        "import os, signal, sys\n"
+        "import langpolicy.data.generate as g\n"
+        "write = g.write_chunk\n"
+        "def write_then_die(*a, **kw):\n"
+        "    write(*a, **kw)\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+        "g.write_chunk = write_then_die\n"
+        "from langpolicy.cli import main\n"
+        "sys.exit(main(sys.argv[1:]))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", child, *argv],
         env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")},
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        check=False,
     )
-    try:
-        deadline = time.monotonic() + 60
-        while not (root / "chunks" / "chunk-000000.h5").exists():
-            assert proc.poll() is None, "generate ended before its first chunk"
-            assert time.monotonic() < deadline, "no chunk after 60 s"
-            time.sleep(0.02)
-    finally:
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
+    assert sorted(p.name for p in (root / "chunks").glob("*.h5")) == ["chunk-000000.h5"]
     assert proc.returncode == -signal.SIGKILL
     assert load_manifest(root)["status"] == "in-progress"  # it never got to say anything
     done_before = 0

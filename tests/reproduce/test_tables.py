@@ -24,6 +24,9 @@ from langpolicy.reproduce.scale import ReproduceScale
 
 from .fakes import metrics
 
+PAPER_TABLES = Path(__file__).parent / "data" / "paper_tables.tex"
+"""The paper's three tabular environments, copied from its LaTeX source."""
+
 TINY = ReproduceScale(
     name="tiny",
     episodes=4,
@@ -195,27 +198,39 @@ def test_rows_out_of_range_are_refused_and_the_cli_parses_ranges(tmp_path: Path)
 
 
 def test_a_run_in_use_by_another_process_is_waited_for(tmp_path: Path) -> None:
+    """Single-threaded and clock-free: the other holder lets go when it is told that we wait
+    (the log line comes before the blocking call), and the lock is ours inside the block."""
     import fcntl
-    import threading
 
     run = tmp_path / "runs" / "abc"
     run.mkdir(parents=True)
     said: list[str] = []
-    entered = threading.Event()
-    with open(run / ".lock", "a") as other:  # another process holds the run
+
+    def held() -> bool:
+        """Whether anyone holds the run's lock (probed through a file of our own)."""
+        with open(run / ".lock", "a") as probe:
+            try:
+                fcntl.flock(probe, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+            fcntl.flock(probe, fcntl.LOCK_UN)
+            return False
+
+    with open(run / ".lock", "a") as other:  # another process's open file holds the run
         fcntl.flock(other, fcntl.LOCK_EX)
 
-        def take() -> None:
-            with runs.run_lock(run, said.append):
-                entered.set()
+        def log(line: str) -> None:
+            said.append(line)
+            assert held()  # still the other's when we are told to wait
+            fcntl.flock(other, fcntl.LOCK_UN)  # the other finishes
 
-        waiter = threading.Thread(target=take)
-        waiter.start()
-        assert not entered.wait(0.3)  # it waits while the run is held
-        assert said == ["  run abc is busy in another process; waiting for it"]
-        fcntl.flock(other, fcntl.LOCK_UN)
-        waiter.join(5.0)
-    assert entered.is_set()
+        with runs.run_lock(run, log):
+            assert said == ["  run abc is busy in another process; waiting for it"]
+            assert held()  # ours now
+        assert not held()  # released on leaving the block
+    with runs.run_lock(run, said.append):  # a free run is taken without a word
+        assert held()
+    assert len(said) == 1 and not held()
 
 
 def test_other_data_or_another_budget_is_another_run(fakes: Fakes, tmp_path: Path) -> None:
@@ -345,10 +360,7 @@ def _tex_rows(tex: str, label: str) -> list[list[float]]:
 
 
 def test_the_papers_figures_are_the_ones_in_its_latex_source() -> None:
-    paper = sorted(Path("/work/shared/paper").glob("*.tex"))
-    if not paper:
-        pytest.skip("the paper's source is not on this machine")
-    tex = paper[0].read_text()
+    tex = PAPER_TABLES.read_text()
     for name, label in (("table1", "tab:baselines"), ("table2", "tab:results")):
         figures = PAPER_FIGURES[name]
         keys = [r.key for r in TABLES[name].rows if r.paper]
