@@ -97,3 +97,26 @@ def test_a_target_no_candidate_matches_gets_label_minus_one() -> None:
     slots = DetectorPerception(_Fixed([])).candidates(env, env.render(), scene.task.cup)
     assert slots.label == -1 and not slots.mask.any()
     env.close()
+
+
+def test_an_object_detected_with_the_wrong_class_keeps_its_id_and_the_predicted_class() -> None:
+    from langpolicy.data.candidates import class_value_of
+
+    env = TabletopEnv(EnvConfig(), render_mode=None)
+    scene = sample_scene(3)
+    env.reset(options={"scene": scene})
+    target = scene.task.cup
+    box = next(o["bbox"] for o in env.ground_truth() if o["id"] == target)
+    wrong = object_class("bowl-large-round-pink").index  # a class not in the scene
+    slots = DetectorPerception(_Fixed([Detection(wrong, tuple(box), 0.9)])).candidates(
+        env, env.render(), target
+    )
+    assert slots.ids[0] == target and slots.label == 0  # the box says which object it is
+    assert slots.features[0, 0] == class_value_of(wrong)  # the policy sees what was predicted
+    assert slots.features[0, 0] != class_value_of(object_class(target).index)
+    moved = tuple(float(v) + (0.3 if i % 2 == 0 else 0.0) for i, v in enumerate(box))
+    far = DetectorPerception(_Fixed([Detection(wrong, moved, 0.9)])).candidates(  # type: ignore[arg-type]
+        env, env.render(), target
+    )
+    assert far.ids[0] == "unmatched:bowl-large-round-pink" and far.label == -1
+    env.close()
