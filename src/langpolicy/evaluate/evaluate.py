@@ -2,23 +2,35 @@
 
 from __future__ import annotations
 
+import errno
+import fcntl
+import hashlib
 import json
-import multiprocessing as mp
 import os
+import socket
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
 
+import numpy as np
 from tqdm import tqdm
 
-from langpolicy.errors import InvalidInputError, unknown
+from langpolicy.errors import InvalidInputError, LangPolicyError, unknown
 from langpolicy.evaluate.metrics import joint_mae, summarize
 from langpolicy.evaluate.tasks import TaskSpec, resolve
+from langpolicy.workers import WorkerPool
 
 MODES: Final[tuple[str, ...]] = ("cl", "gt")
-__all__ = ["EvalSettings", "evaluate_seeds", "print_table", "summarize", "write_results"]
+__all__ = [
+    "EvalSettings",
+    "EvaluationError",
+    "evaluate_seeds",
+    "print_table",
+    "summarize",
+    "write_results",
+]
 
 
 @dataclass(frozen=True)
@@ -60,12 +72,14 @@ class _Evaluator:
     """One process's policy, runner config and perception; runs one episode per call."""
 
     def __init__(self, settings: EvalSettings) -> None:
+        from langpolicy.evaluate.perception import make_perception
         from langpolicy.evaluate.runner import RunnerConfig
         from langpolicy.policy.checkpoint import extra_info, load_policy
         from langpolicy.sim.variation import Push
 
         self.settings = settings
         self.policy = load_policy(settings.model)
+        make_perception(settings.perception, np.random.default_rng(0), settings.detector)
         extra = extra_info(settings.model)
         self.cfg = RunnerConfig(
             max_pick_steps=int(extra.get("max_pick_steps", 250)),
@@ -129,33 +143,289 @@ class _Evaluator:
         return record
 
 
-_PROCESS: _Evaluator | None = None
-
-
-def _init_process(settings: EvalSettings) -> None:
+def _init_process(settings: EvalSettings) -> _Evaluator:
     import torch
 
-    global _PROCESS
     torch.set_num_threads(1)
-    _PROCESS = _Evaluator(settings)
+    return _Evaluator(settings)
 
 
-def _run_item(item: EpisodeItem) -> dict[str, Any]:
-    assert _PROCESS is not None, "the pool initializer did not run"
-    return _PROCESS.run(item)
+def _run_item(evaluator: _Evaluator, item: EpisodeItem) -> dict[str, Any]:
+    return evaluator.run(item)
 
 
 @contextmanager
-def _runner(settings: EvalSettings, workers: int) -> Iterator[Any]:
-    """A function mapping items to records (unordered): in process, or on a spawn pool."""
+def _runner(settings: EvalSettings, workers: int, local: _Evaluator) -> Iterator[Any]:
+    """A function mapping items to records (unordered): in process (`local`, loaded by the
+    caller, which checked the model and the detector so), or on worker processes."""
     if workers == 1:
-        local = _Evaluator(settings)
         yield lambda items: map(local.run, items)
         return
     os.environ.setdefault("MUJOCO_GL", "egl")
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(workers, initializer=_init_process, initargs=(settings,)) as pool:
-        yield lambda items: pool.imap_unordered(_run_item, items)
+    with WorkerPool(workers, _init_process, (settings,), _run_item, "evaluation worker") as pool:
+        yield lambda items: (rec for _, rec in pool.map_unordered((i.index, i) for i in items))
+
+
+# --- the output directory: the arguments, the episodes as they finish, the metrics ----------
+RUN_NAME: Final[str] = "run.json"
+EPISODES_NAME: Final[str] = "episodes.jsonl"
+SKIPPED_NAME: Final[str] = "skipped.jsonl"
+METRICS_NAME: Final[str] = "metrics.json"
+LOCK_NAME: Final[str] = ".lock"
+RUN_FORMAT: Final[str] = "langpolicy-evaluation"
+FLAGS: Final[dict[str, str]] = {
+    "model": "--model",
+    "model_sha256": "--model (the file's contents)",
+    "perception": "--perception",
+    "detector": "--detector",
+    "detector_sha256": "--detector (the file's contents)",
+    "mode": "--mode",
+    "heldout_words": "--heldout-words",
+    "illumination": "--illumination",
+    "push": "--push",
+    "expert_filter": "--no-expert-filter",
+    "expert": "expert",
+    "video": "--video",
+    "validation": "--validation",
+    "seed": "--seed",
+    "episodes": "--episodes",
+    "tasks": "--tasks (the episodes it gives)",
+}
+
+
+class EvaluationError(LangPolicyError):
+    """The output directory cannot hold this evaluation, or writing to it failed."""
+
+
+def _sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def run_arguments(
+    settings: EvalSettings,
+    start: int,
+    episodes: int,
+    allow_validation: bool,
+    tasks: Sequence[TaskSpec] | None,
+) -> dict[str, Any]:
+    """What defines an evaluation's results (not --workers): a rerun with equal arguments
+    resumes the directory, other arguments are refused."""
+    detector = None
+    if settings.perception == "detector":
+        from langpolicy.perception.detector import SHIPPED_DETECTOR
+
+        detector = Path(settings.detector) if settings.detector else SHIPPED_DETECTOR
+    task_digest = None
+    if tasks is not None:
+        rows = json.dumps([vars(t) for t in tasks], sort_keys=True).encode()
+        task_digest = hashlib.sha256(rows).hexdigest()
+    return {
+        "model": str(Path(settings.model).resolve()),
+        "model_sha256": _sha256(settings.model),
+        "perception": settings.perception,
+        "detector": None if detector is None else str(detector.resolve()),
+        "detector_sha256": _sha256(detector) if detector and detector.is_file() else None,
+        "mode": settings.mode,
+        "heldout_words": settings.heldout_words,
+        "illumination": settings.illumination,
+        "push": settings.push,
+        "expert_filter": settings.expert_filter,
+        "expert": settings.expert,
+        "video": settings.video_dir is not None,
+        "validation": allow_validation,
+        "seed": None if tasks is not None else start,
+        "episodes": None if tasks is not None else episodes,
+        "tasks": task_digest,
+    }
+
+
+def check_out_dir(out: str | Path) -> Path:
+    """InvalidInputError for an --out that exists and is not a directory (before any work)."""
+    d = Path(out)
+    if d.exists() and not d.is_dir():
+        raise InvalidInputError(f"--out {d} exists and is not a directory")
+    return d
+
+
+def _write_error(path: Path, err: OSError) -> EvaluationError:
+    code = errno.errorcode.get(err.errno or 0, "") if err.errno else ""
+    return EvaluationError(
+        f"writing {path} failed ({code or type(err).__name__}: {err.strerror or err}); "
+        "the episodes finished before are kept, run the same command again to resume"
+    )
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise _write_error(path, err) from None
+
+
+def _parse_record(line: bytes) -> dict[str, Any]:
+    obj = json.loads(line.decode())
+    if (
+        not isinstance(obj, dict)
+        or isinstance(obj.get("index"), bool)
+        or not isinstance(obj.get("index"), int)
+    ):
+        raise ValueError("not an episode record with an index")
+    return obj
+
+
+def _read_journal(path: Path) -> list[dict[str, Any]]:
+    """The records of a journal, one a line. A torn last line (a write cut by a kill) is cut
+    off, so its episode runs again; a damaged line before it is an error naming the line."""
+    if not path.is_file():
+        return []
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise EvaluationError(f"cannot read {path}: {err.strerror}") from None
+    end = data.rfind(b"\n") + 1
+    records = []
+    for number, line in enumerate(data[:end].split(b"\n")[:-1], start=1):
+        if not line.strip():
+            continue
+        try:
+            records.append(_parse_record(line))
+        except (UnicodeDecodeError, ValueError) as err:
+            raise EvaluationError(
+                f"{path}:{number} is damaged ({err}); remove that line to resume, or choose "
+                "another --out directory"
+            ) from None
+    if end < len(data):
+        try:
+            with open(path, "r+b") as fh:
+                fh.truncate(end)
+        except OSError as err:
+            raise _write_error(path, err) from None
+    return records
+
+
+class _RunDir:
+    """DIR/run.json (the arguments), DIR/episodes.jsonl and DIR/skipped.jsonl (one line per
+    finished episode or skipped seed, appended as each finishes), DIR/metrics.json."""
+
+    def __init__(self, out: Path, arguments: dict[str, Any]) -> None:
+        self.root = out
+        self.episodes = out / EPISODES_NAME
+        self.skipped = out / SKIPPED_NAME
+        self.done: dict[int, dict[str, Any]] = {}
+        self._lock: Any = None
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise _write_error(out, err) from None
+        self._take_lock()
+        try:
+            self._open(arguments)
+        except BaseException:
+            self.close()
+            raise
+
+    def _take_lock(self) -> None:
+        """Hold DIR/.lock (with this process's id in it) for the run."""
+        path = self.root / LOCK_NAME
+        try:
+            handle = open(path, "a+")  # noqa: SIM115 - held until close()
+        except OSError as err:
+            raise _write_error(path, err) from None
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "unknown"
+            handle.close()
+            raise EvaluationError(
+                f"another evaluation (pid {holder}) is writing into {self.root}; wait for it "
+                "to end or choose another --out directory"
+            ) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()} on {socket.gethostname()}\n")
+        handle.flush()
+        self._lock = handle
+
+    def close(self) -> None:
+        if self._lock is not None:
+            fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
+            self._lock.close()
+            self._lock = None
+
+    def _open(self, arguments: dict[str, Any]) -> None:
+        out = self.root
+        run = out / RUN_NAME
+        if run.is_file():
+            try:
+                have = json.loads(run.read_text())
+                if not isinstance(have, dict) or have.get("format") != RUN_FORMAT:
+                    raise ValueError(f"not a {RUN_FORMAT} file")
+            except (OSError, UnicodeDecodeError, ValueError) as err:
+                raise EvaluationError(
+                    f"{run} is not readable ({err}); use another --out directory"
+                ) from None
+            _check_same(out, dict(have.get("arguments", {})), arguments)
+            for path in (self.skipped, self.episodes):
+                for rec in _read_journal(path):
+                    self.done[int(rec["index"])] = rec
+            return
+        if any((out / name).exists() for name in (EPISODES_NAME, METRICS_NAME, SKIPPED_NAME)):
+            raise EvaluationError(
+                f"--out {out} holds results without {RUN_NAME} (of an earlier langpolicy or "
+                "another tool); refusing to overwrite them: choose another --out directory"
+            )
+        _atomic_text(run, json.dumps({"format": RUN_FORMAT, "arguments": arguments}, indent=2))
+
+    def append(self, rec: dict[str, Any]) -> None:
+        """One finished record, as one write of one line, flushed to disk."""
+        path = self.skipped if rec.get("skipped") else self.episodes
+        line = (json.dumps(rec) + "\n").encode()
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+            try:
+                written = os.write(fd, line)
+                if written != len(line):
+                    raise OSError(errno.ENOSPC, "short write")
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        except OSError as err:
+            raise _write_error(path, err) from None
+        self.done[int(rec["index"])] = rec
+
+    def finish(self, kept: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any]:
+        """episodes.jsonl rewritten with the kept episodes in seed order, then the metrics
+        computed from it; returns {"metrics", "episodes"}."""
+        _atomic_text(self.episodes, "".join(json.dumps(e) + "\n" for e in kept))
+        episodes = _read_journal(self.episodes)
+        metrics = summarize(episodes) | meta
+        _atomic_text(self.root / METRICS_NAME, json.dumps(metrics, indent=2))
+        return {"metrics": metrics, "episodes": episodes}
+
+
+def _check_same(out: Path, have: dict[str, Any], want: dict[str, Any]) -> None:
+    diffs = [
+        f"{FLAGS.get(k, k)}: {have.get(k)!r} there, {want[k]!r} asked"
+        for k in want
+        if have.get(k) != want[k]
+    ]
+    if diffs:
+        raise EvaluationError(
+            f"--out {out} holds the results of an evaluation with other arguments "
+            f"({'; '.join(diffs)}). Run with the same arguments to resume it, or choose "
+            "another --out directory."
+        )
 
 
 def evaluate_seeds(
@@ -176,11 +446,19 @@ def evaluate_seeds(
     tasks: Sequence[TaskSpec] | None = None,
     video_dir: str | Path | None = None,
     progress: bool = True,
+    out: str | Path | None = None,
 ) -> dict[str, Any]:
     """Episodes on the first `episodes` seeds from `start` whose expert demonstration
     succeeds (skipped seeds are counted), or on the given `tasks` (one episode each, the
     same filter applies); test seeds only, unless `allow_validation` admits validation
-    seeds for model selection. Returns {"metrics", "episodes"}."""
+    seeds for model selection. Returns {"metrics", "episodes"}.
+
+    With `out`, every finished episode is appended to OUT/episodes.jsonl at once (skipped
+    seeds to OUT/skipped.jsonl), the metrics are computed from that file into
+    OUT/metrics.json, and a rerun with the same arguments resumes (finished seeds are not
+    run again); other arguments are refused, naming the one that differs. Ctrl-C keeps what
+    finished (KeyboardInterrupt, with a message saying so)."""
+    out_dir = None if out is None else check_out_dir(out)
     settings = EvalSettings(
         str(model),
         perception,
@@ -200,50 +478,139 @@ def evaluate_seeds(
         _check_seed(seed, allow_validation)
     if tasks is not None and not tasks:
         raise InvalidInputError("tasks is empty; give at least one episode")
+    if not Path(settings.model).is_file():
+        raise InvalidInputError(f"no policy at {settings.model}")
+    # model and detector loaded and checked here, before any directory or worker
+    local = _Evaluator(settings)
+    run_dir = None
+    if out_dir is not None:
+        args = run_arguments(settings, start, episodes, allow_validation, tasks)
+        run_dir = _RunDir(out_dir, args)
+    done: dict[int, dict[str, Any]] = run_dir.done if run_dir is not None else {}
+    want_total = len(tasks) if tasks is not None else episodes
+    kept_before = len(_select(done, start, episodes, tasks, partial=True)[0])
+    bar = tqdm(
+        total=want_total,
+        initial=min(kept_before, want_total),
+        desc="evaluate",
+        unit="ep",
+        disable=not progress,
+    )
+
+    def record(rec: dict[str, Any]) -> None:
+        if run_dir is not None:
+            run_dir.append(rec)
+        else:
+            done[int(rec["index"])] = rec
+        if rec.get("skipped"):
+            bar.set_postfix(skipped=sum(bool(r.get("skipped")) for r in done.values()))
+        elif bar.n < want_total:
+            bar.update(1)
+
+    try:
+        try:
+            if tasks is not None:
+                items = [
+                    EpisodeItem(i, t, f"{t.seed}-line{i + 1}")
+                    for i, t in enumerate(tasks)
+                    if i not in done
+                ]
+                if items:
+                    with _runner(settings, workers, local) as run_items:
+                        for rec in run_items(items):
+                            record(rec)
+            else:
+                batch = _next_seeds(done, start, episodes, expert_filter)
+                if batch:
+                    with _runner(settings, workers, local) as run_items:
+                        while batch:
+                            items = [EpisodeItem(s - start, TaskSpec(s), str(s)) for s in batch]
+                            for rec in run_items(items):
+                                record(rec)
+                            batch = _next_seeds(done, start, episodes, expert_filter)
+        except KeyboardInterrupt:
+            bar.close()
+            if run_dir is None:
+                raise KeyboardInterrupt("nothing was written (no output directory)") from None
+            n = sum(not r.get("skipped") for r in done.values())
+            raise KeyboardInterrupt(
+                f"{n} finished episode(s) kept in {run_dir.episodes}; run the same command again "
+                "to resume"
+            ) from None
+        finally:
+            bar.close()
+        kept, skipped = _select(done, start, episodes, tasks)
+        meta = {
+            "n_skipped": len(skipped),
+            "seeds": {"start": seeds[0] if tasks is None else None, "skipped": skipped},
+            "config": {k: v for k, v in vars(settings).items() if k not in ("model", "video_dir")}
+            | {"model": str(model), "tasks": tasks is not None},
+        }
+        if run_dir is not None:
+            return run_dir.finish(kept, meta)
+        return {"metrics": summarize(kept) | meta, "episodes": kept}
+    finally:
+        if run_dir is not None:
+            run_dir.close()
+
+
+def _next_seeds(
+    done: dict[int, dict[str, Any]], start: int, episodes: int, expert_filter: bool
+) -> list[int]:
+    """The seeds still to run: those that may be among the first `episodes` kept ones (and,
+    with the filter, a few more in case some are skipped); [] once the first `episodes`
+    kept seeds and every seed before them are done."""
+    missing: list[int] = []
+    kept, seed = 0, start
+    while kept + len(missing) < episodes:
+        rec = done.get(seed - start)
+        if rec is None:
+            missing.append(seed)
+        elif not rec.get("skipped"):
+            kept += 1
+        seed += 1
+    if not missing:
+        return []
+    extra = len(missing) // 20 + 1 if expert_filter else 0
+    more: list[int] = []
+    while len(more) < extra:
+        if seed - start not in done:
+            more.append(seed)
+        seed += 1
+    return missing + more
+
+
+def _select(
+    done: dict[int, dict[str, Any]],
+    start: int,
+    episodes: int,
+    tasks: Sequence[TaskSpec] | None,
+    partial: bool = False,
+) -> tuple[list[dict[str, Any]], list[int]]:
+    """The kept episodes in order and the skipped seeds before the last of them (the same
+    whatever order the records finished in, and after any number of resumes)."""
     kept: list[dict[str, Any]] = []
     skipped: list[int] = []
-    want_total = len(tasks) if tasks is not None else episodes
-    bar = tqdm(total=want_total, desc="evaluate", unit="ep", disable=not progress)
-    with _runner(settings, workers) as run_items:
-        if tasks is not None:
-            items = [EpisodeItem(i, t, f"{t.seed}-line{i + 1}") for i, t in enumerate(tasks)]
-            results = _collect(run_items(items), bar, want_total)
-            kept = [e for e in results if not e.get("skipped")]
-            skipped = [int(e["seed"]) for e in results if e.get("skipped")]
+    if tasks is not None:
+        for i in range(len(tasks)):
+            rec = done.get(i)
+            if rec is None:
+                if partial:
+                    continue
+                raise EvaluationError(f"task {i + 1} has no result")  # pragma: no cover
+            (skipped.append(int(rec["seed"])) if rec.get("skipped") else kept.append(rec))
+        return kept, skipped
+    if partial:
+        return [r for r in done.values() if not r.get("skipped")][:episodes], []
+    seed = start
+    while len(kept) < episodes:
+        rec = done[seed - start]
+        if rec.get("skipped"):
+            skipped.append(seed)
         else:
-            next_seed = start
-            while len(kept) < episodes:
-                want = episodes - len(kept)
-                extra = want // 20 + 1 if expert_filter else 0
-                batch = range(next_seed, next_seed + want + extra)
-                next_seed = batch[-1] + 1
-                items = [EpisodeItem(s - start, TaskSpec(s), str(s)) for s in batch]
-                for e in _collect(run_items(items), bar, want):
-                    if e.get("skipped"):
-                        skipped.append(int(e["seed"]))
-                    elif len(kept) < episodes:
-                        kept.append(e)
-    bar.close()
-    metrics = summarize(kept)
-    metrics["n_skipped"] = len(skipped)
-    metrics["seeds"] = {"start": seeds[0] if tasks is None else None, "skipped": skipped}
-    metrics["config"] = {
-        k: v for k, v in vars(settings).items() if k not in ("model", "video_dir")
-    } | {"model": str(model), "tasks": tasks is not None}
-    return {"metrics": metrics, "episodes": kept}
-
-
-def _collect(records: Iterator[dict[str, Any]], bar: Any, cap: int) -> list[dict[str, Any]]:
-    """Every record, in item order; the bar counts the episodes kept (up to `cap`)."""
-    out, done = [], 0
-    for e in records:
-        out.append(e)
-        if not e.get("skipped") and done < cap:
-            done += 1
-            bar.update(1)
-        else:
-            bar.set_postfix(skipped=sum(bool(r.get("skipped")) for r in out))
-    return sorted(out, key=lambda e: int(e["index"]))
+            kept.append(rec)
+        seed += 1
+    return kept, skipped
 
 
 def _check_seed(seed: int, allow_validation: bool) -> None:
