@@ -99,9 +99,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from langpolicy.evaluate.evaluate import evaluate_seeds, print_table, write_results
+    from langpolicy.evaluate.evaluate import check_out_dir, evaluate_seeds, print_table
     from langpolicy.evaluate.tasks import read_tasks
 
+    check_out_dir(args.out)  # before any work
     tasks = read_tasks(args.tasks, args.heldout_words) if args.tasks else None
     result = evaluate_seeds(
         _model(args.model),
@@ -118,8 +119,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         expert_filter=not args.no_expert_filter,
         tasks=tasks,
         video_dir=Path(args.out) / "videos" if args.video else None,
+        out=args.out,
     )
-    write_results(result, args.out)
     print_table(result["metrics"])
     return 0
 
@@ -311,6 +312,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except LangPolicyError as err:
         print(f"langpolicy {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as err:  # Ctrl-C: one line, what was kept if the command says
+        detail = f"; {err}" if str(err) else ""
+        print(f"\nlangpolicy {args.command}: interrupted{detail}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
