@@ -161,3 +161,100 @@ def test_the_trained_policy_keeps_its_training_sentences(tmp_path: Path) -> None
     want = ("pick up the red cup", "pick up the green cup", "pick up the blue cup")
     assert trainer.policy.bank.sentences == want
     assert load_policy(tmp_path / "last.safetensors").bank.sentences == want
+
+
+def _same_weights(a: torch.nn.Module, b: torch.nn.Module) -> bool:
+    sa, sb = a.state_dict(), b.state_dict()
+    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
+def test_resume_with_validation_keeps_best_val_and_the_best_checkpoint(tmp_path: Path) -> None:
+    from langpolicy.policy.checkpoint import extra_info, load_policy
+
+    data, val = samples(10), samples(4, seed=1)
+    straight = Trainer(tiny(20), data, val, tmp_path / "a", log=lambda _: None)
+    straight.run()
+    first = Trainer(tiny(20), data, val, tmp_path / "b", log=lambda _: None)
+    first.run(until=10)  # validated at 5 and 10
+    assert first.best_val < float("inf")
+    again = Trainer(tiny(20), data, val, tmp_path / "b", log=lambda _: None)
+    again.resume()
+    assert again.best_val == first.best_val and again.step == 10
+    assert [r["step"] for r in again.history] == [5, 10]
+    again.run()
+    assert again.best_val == straight.best_val
+    assert [r["step"] for r in again.history] == [5, 10, 15, 20]
+    best_a, best_b = tmp_path / "a" / "best.safetensors", tmp_path / "b" / "best.safetensors"
+    assert extra_info(best_b)["step"] == extra_info(best_a)["step"]
+    assert extra_info(best_b)["best_val"] == straight.best_val
+    assert _same_weights(load_policy(best_a), load_policy(best_b))
+
+
+def test_a_corrupt_or_missing_training_state_is_a_checkpoint_error(tmp_path: Path) -> None:
+    from langpolicy.errors import CheckpointError
+
+    Trainer(tiny(5), samples(6), None, tmp_path, log=lambda _: None).run()
+    (tmp_path / "state.pt").write_bytes(b"\x80\x02 not a torch file")
+    with pytest.raises(CheckpointError, match=r"state\.pt: corrupted training state"):
+        Trainer(tiny(5), samples(6), None, tmp_path, log=lambda _: None).resume()
+    (tmp_path / "state.pt").unlink()
+    with pytest.raises(CheckpointError, match="training state not found"):
+        Trainer(tiny(5), samples(6), None, tmp_path, log=lambda _: None).resume()
+
+
+def test_resume_refuses_weights_of_another_config(tmp_path: Path) -> None:
+    from langpolicy.errors import CheckpointError
+
+    Trainer(tiny(5), samples(6), None, tmp_path, log=lambda _: None).run()
+    other = TrainConfig(**{**tiny(5).__dict__, "policy": PolicyConfig(encoder="trainable")})
+    with pytest.raises(CheckpointError, match="trajectory_points"):
+        Trainer(other, samples(6), None, tmp_path, log=lambda _: None).resume()
+
+
+@pytest.mark.xfail(reason="issue 23: --resume does not yet check that the pair belongs together")
+def test_resume_refuses_weights_and_state_of_different_saves(tmp_path: Path) -> None:
+    import shutil
+
+    from langpolicy.errors import CheckpointError
+
+    first = Trainer(tiny(10), samples(6), None, tmp_path, log=lambda _: None)
+    first.run(until=5)
+    shutil.copy(tmp_path / "state.pt", tmp_path / "state-5.pt")
+    first.run()  # last is now step 10
+    (tmp_path / "state-5.pt").replace(tmp_path / "state.pt")  # weights 10, state 5
+    with pytest.raises(CheckpointError):
+        Trainer(tiny(10), samples(6), None, tmp_path, log=lambda _: None).resume()
+
+
+def test_the_cli_resume_continues_a_run_exactly(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    import langpolicy.train as train_module
+    from langpolicy.cli import main
+    from langpolicy.policy.checkpoint import load_policy
+
+    data = {"train": samples(10), "validation": samples(4, seed=1)}
+    monkeypatch.setattr(train_module, "load_samples", lambda dirs, split, c: data[split])
+    settings = ["steps=20", "batch_size=4", "lr=0.003", "eval_every=5", "checkpoint_every=5"]
+    settings += ["log_every=5", "policy.trajectory_points=4"]
+    argv = ["policy", "train", "--data", "d", "--encoder", "trainable", "--set", *settings]
+
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 0
+    straight = json.loads(capsys.readouterr().out)
+    assert straight["step"] == 20
+    # the same run killed at step 10, then `--resume`
+    cfg = TrainConfig(policy=PolicyConfig(encoder="trainable")).with_overrides(settings)
+    Trainer(cfg, data["train"], data["validation"], tmp_path / "b", log=lambda _: None).run(
+        until=10
+    )
+    assert main([*argv, "--out", str(tmp_path / "b"), "--resume"]) == 0
+    resumed = json.loads(capsys.readouterr().out)
+    assert resumed["step"] == 20 and resumed["best_val_loss"] == straight["best_val_loss"]
+    a, b = (load_policy(tmp_path / r / "last.safetensors") for r in ("a", "b"))
+    assert _same_weights(a, b)
+    # without --resume the directory's run would start again from step 0; with it and no
+    # run there, the error names the missing file
+    assert main([*argv, "--out", str(tmp_path / "none"), "--resume"]) == 2
+    assert "last.safetensors" in capsys.readouterr().err

@@ -138,3 +138,19 @@ def test_a_chunk_without_completion_marker_is_rejected(tmp_path: Path) -> None:
         f.attrs["complete"] = False
     with pytest.raises(CorruptChunkError, match="completion marker"):
         read_chunk_info(path)
+
+
+@pytest.mark.parametrize("version", [0, 2])
+def test_a_chunk_of_another_dataset_version_is_refused(tmp_path: Path, version: int) -> None:
+    from langpolicy.data.schema import ATTR_VERSION, DATASET_VERSION
+
+    assert DATASET_VERSION == 1
+    path = tmp_path / "chunk-000000.h5"
+    _write(path)
+    with h5py.File(path, "r+") as f:
+        f.attrs[ATTR_VERSION] = version
+    with pytest.raises(CorruptChunkError, match=f"dataset version {version}, expected 1"):
+        read_chunk_info(path)
+    with h5py.File(path, "r+") as f:
+        f.attrs[ATTR_VERSION] = 1
+    assert read_chunk_info(path, verify=True).seed_start == 10  # back to 1: whole again

@@ -120,3 +120,26 @@ def test_an_object_detected_with_the_wrong_class_keeps_its_id_and_the_predicted_
     )
     assert far.ids[0] == "unmatched:bowl-large-round-pink" and far.label == -1
     env.close()
+
+
+@pytest.mark.parametrize("version", ["0", "2", "1.0"])
+def test_a_detector_of_another_version_is_refused(
+    tmp_path: Path, version: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import langpolicy.perception.detector as detector
+
+    assert detector.DETECTOR_VERSION == 1
+    monkeypatch.setattr(detector, "DETECTOR_VERSION", version)
+    save_detector(Detector(DetectorNet(SMALL)), tmp_path / "d.safetensors")
+    monkeypatch.undo()
+    with pytest.raises(CheckpointError, match=f"detector version '{version}'.*reads version 1"):
+        load_detector(tmp_path / "d.safetensors")
+
+
+def test_a_policy_checkpoint_given_as_detector_says_so(tmp_path: Path) -> None:
+    from langpolicy.policy.checkpoint import save_policy
+    from policy.conftest import make_policy
+
+    save_policy(make_policy(), tmp_path / "p.safetensors")
+    with pytest.raises(CheckpointError, match=r"version None.*is it a policy checkpoint"):
+        load_detector(tmp_path / "p.safetensors")

@@ -64,3 +64,26 @@ def test_export_changes_run_time_settings_only(tmp_path: Path) -> None:
         export_policy(src, tmp_path / "y.safetensors", {"phase_floor": 5.0})
     with pytest.raises(InvalidInputError, match="new file"):
         export_policy(src, src, {"phase_floor": 0.5})
+
+
+@pytest.mark.parametrize("version", ["0", "2", "1.0", ""])
+def test_a_checkpoint_of_another_model_version_is_refused(
+    tmp_path: Path, version: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import langpolicy.policy.checkpoint as checkpoint
+
+    assert checkpoint.MODEL_VERSION == 1  # what the files in the wild say (assets, runs)
+    monkeypatch.setattr(checkpoint, "MODEL_VERSION", version)  # written as this version
+    save_policy(make_policy(), tmp_path / "p.safetensors")
+    monkeypatch.undo()
+    with pytest.raises(CheckpointError, match=f"model version '{version}'.*reads version 1"):
+        load_policy(tmp_path / "p.safetensors")
+
+
+def test_a_detector_checkpoint_is_not_a_policy(tmp_path: Path) -> None:
+    from langpolicy.perception.detector import Detector, save_detector
+    from langpolicy.perception.network import DetectorNet, NetworkConfig
+
+    save_detector(Detector(DetectorNet(NetworkConfig(widths=(4, 4, 8, 8), head=4))), tmp_path / "d")
+    with pytest.raises(CheckpointError, match="model version None"):
+        load_policy(tmp_path / "d")
