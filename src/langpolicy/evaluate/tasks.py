@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -10,6 +11,7 @@ from typing import Any, Final
 from langpolicy.constants import QUANTITIES
 from langpolicy.errors import InvalidInputError
 from langpolicy.evaluate.runner import generated_descriptions
+from langpolicy.lang.tokenize import tokenize
 from langpolicy.sim.scene import Scene, sample_scene
 from langpolicy.sim.seeds import validate_seed
 
@@ -40,6 +42,23 @@ class ResolvedTask:
     pour_features: str
 
 
+def check_sentence(text: str, what: str = "sentence") -> str:
+    """`text`, or InvalidInputError when it holds no word the tokenizer keeps (ASCII letters):
+    an empty sentence, punctuation alone, or a script the tokenizer drops, on which the
+    policy would act as on silence."""
+    if not isinstance(text, str):
+        raise InvalidInputError(f"the {what} must be a string, got {text!r}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a long sentence is truncated, not refused
+        words = tokenize(text)
+    if not words:
+        raise InvalidInputError(
+            f"the {what} {text!r} holds no word the policy reads (it keeps words of ASCII "
+            "letters); say which object, e.g. 'pick up the green cup'"
+        )
+    return text
+
+
 def resolve(spec: TaskSpec, heldout_words: bool = False, where: str = "") -> ResolvedTask:
     """The seed's scene with the overrides applied.
 
@@ -48,6 +67,17 @@ def resolve(spec: TaskSpec, heldout_words: bool = False, where: str = "") -> Res
     For a given sentence the feature set is the one the generator would use for its target.
     """
     prefix = f"{where}: " if where else ""
+    for key in ("pick_text", "pour_text"):
+        value = getattr(spec, key)
+        if value is not None:
+            try:
+                check_sentence(value, key)
+            except InvalidInputError as err:
+                raise InvalidInputError(f"{prefix}{err}") from None
+    try:
+        validate_seed(spec.seed)
+    except InvalidInputError as err:
+        raise InvalidInputError(f"{prefix}{err}") from None
     scene = sample_scene(spec.seed)
     for kind, oid in (("cup", spec.cup), ("bowl", spec.bowl)):
         if oid is not None and oid not in scene.ids:
@@ -91,7 +121,10 @@ def parse_task(obj: Any, where: str = "") -> TaskSpec:
     seed = obj["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise InvalidInputError(f"{prefix}field 'seed' must be an integer, got {seed!r}")
-    validate_seed(seed)
+    try:
+        validate_seed(seed)
+    except InvalidInputError as err:
+        raise InvalidInputError(f"{prefix}field 'seed': {err}") from None
     values: dict[str, str | None] = {}
     for key in TASK_FIELDS[1:]:
         value = obj.get(key)
@@ -99,6 +132,11 @@ def parse_task(obj: Any, where: str = "") -> TaskSpec:
             raise InvalidInputError(
                 f"{prefix}field {key!r} must be a non-empty string, got {value!r}"
             )
+        if key.endswith("_text") and value is not None:
+            try:
+                check_sentence(value, key)
+            except InvalidInputError as err:
+                raise InvalidInputError(f"{prefix}{err}") from None
         values[key] = value
     if values["quantity"] is not None and values["quantity"] not in QUANTITIES:
         raise InvalidInputError(
@@ -111,15 +149,24 @@ def parse_task(obj: Any, where: str = "") -> TaskSpec:
 def read_tasks(path: str | Path, heldout_words: bool = False) -> list[TaskSpec]:
     """Every line of a JSONL file, checked against its seed's scene (blank lines skipped)."""
     p = Path(path)
+    if p.is_dir():
+        raise InvalidInputError(f"the tasks file {p} is a directory")
     try:
-        lines = p.read_text().splitlines()
+        raw = p.read_bytes().split(b"\n")
     except OSError as err:
         raise InvalidInputError(f"cannot read the tasks file {p}: {err.strerror}") from None
     specs = []
-    for number, line in enumerate(lines, start=1):
+    for number, data in enumerate(raw, start=1):
+        where = f"{p}:{number}"
+        try:
+            line = data.decode("utf-8-sig" if number == 1 else "utf-8")
+        except UnicodeDecodeError as err:
+            raise InvalidInputError(
+                f"{where}: not UTF-8 text (byte 0x{data[err.start]:02x} at column "
+                f"{err.start + 1}); save the file as UTF-8"
+            ) from None
         if not line.strip():
             continue
-        where = f"{p}:{number}"
         try:
             obj = json.loads(line)
         except json.JSONDecodeError as err:
