@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -46,22 +47,76 @@ def test_evaluate_writes_every_metric_and_every_episode_key(
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     for key in METRIC_KEYS:
         assert key in metrics, key
-    assert metrics["n"] == 2
-    for key in ("pick", "pour", "seq", "pour_given_pick"):
-        assert set(metrics[key]) == {"rate", "ci95", "n"}, key
-    for key in ("dtc", "attention_accuracy", "mae", "dst"):
-        assert {"pick", "pour"} <= set(metrics[key]), key
-    assert metrics["mae"]["n"]["pick"] == 2 and metrics["mae"]["pick"] > 0  # vs the expert
-    assert set(metrics["by_features"]) == {"none", "C", "S", "F", "C+S", "C+F", "S+F", "C+S+F"}
-    assert sum(v["n"] for v in metrics["by_features"].values()) == 2
-    assert set(metrics["qdif"]["thresholds"]) == {"some", "all"}
     lines = [json.loads(x) for x in (tmp_path / "episodes.jsonl").read_text().splitlines()]
-    assert len(lines) == 2 and lines[0]["seed"] == 1_000_000
+    assert [e["seed"] for e in lines] == [1_000_000, 1_000_001]  # both experts succeed
     for key in EPISODE_KEYS:
         assert key in lines[0], key
-    assert set(lines[0]["pick_attention"]) == set(lines[0]["pick"]["candidate_ids"])
+    # Six steps per sub-task cannot grasp or pour: every value is known without the policy.
+    assert metrics["n"] == 2 and metrics["n_skipped"] == 0
+    zero_of_two = [0.0, 3.841459 / 5.841459]  # Wilson at 0/2 by hand: z^2 / (n + z^2)
+    for key in ("pick", "pour", "seq"):
+        assert metrics[key]["rate"] == 0.0 and metrics[key]["n"] == 2, key
+        assert metrics[key]["ci95"] == pytest.approx(zero_of_two, abs=1e-6), key
+    assert metrics["pour_given_pick"] == {"rate": 0.0, "ci95": [0.0, 1.0], "n": 0}
+    assert metrics["dtc"] == {"pick": 0.0, "pour": 0.0}  # no grasp, no pour: wrong
+    assert metrics["dst"]["n"] == {"pick": 0, "pour": 0} and metrics["dst"]["pick"] is None
+    assert metrics["pin"] == {"mean": None, "n": 0}
+    assert metrics["qdif"]["rate"] == 0.0 and metrics["qdif"]["n"] == 2
+    assert (metrics["n_blowup"], metrics["n_timeout"]) == (0, 2)  # both ran out of steps
+    for e in lines:
+        assert e["pick_success"] is False and e["pour_success"] is False
+        assert e["grasp"] is None and e["pour_event"] is None
+        assert e["particles_in_cup"] == e["particles_total"] == 24
+        assert e["particles_in_target"] == e["particles_elsewhere"] == 0
+        assert e["status"] == "timeout"
+        assert e["mae"]["pick"] > 0  # against the expert, who moved
+        assert set(e["pick_attention"]) == set(e["pick"]["candidate_ids"])
+        assert sum(e["pick_attention"].values()) == pytest.approx(1.0, abs=1e-5)
+    attended = [e["pick_attended"] == e["cup"] for e in lines]
+    assert metrics["attention_accuracy"]["pick"] == sum(attended) / 2
+    assert metrics["mae"]["pick"] == pytest.approx(sum(e["mae"]["pick"] for e in lines) / 2)
+    assert metrics["mae"]["n"] == {"pick": 2, "pour": 2}
+    features = [e["pour_features"] for e in lines]
+    assert {k: v["n"] for k, v in metrics["by_features"].items() if v["n"]} == {
+        f: features.count(f) for f in set(features)
+    }
+    assert metrics["qdif"]["thresholds"] == {"some": [0.125, 0.7], "all": [0.9, 1.0]}
     out = capsys.readouterr().out
     assert "Dtc" in out and "QDif" in out and "pour_given_pick" in out
+    assert "time-outs 2" in out
+
+
+def test_a_seed_whose_expert_fails_is_skipped_and_replaced(
+    tiny_model: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from types import SimpleNamespace
+
+    import langpolicy.expert.rollout as rollout
+
+    failing = {1_000_001, 1_000_002}
+    ran: list[int] = []
+
+    def expert(scene: Any, **kw: Any) -> Any:
+        ran.append(scene.seed)
+        states = np.zeros((5, 7))
+        sub = SimpleNamespace(states=states)
+        return SimpleNamespace(success=scene.seed not in failing, pick=sub, pour=sub)
+
+    monkeypatch.setattr(rollout, "run_expert", expert)
+    assert evaluate(tiny_model, tmp_path, "--episodes", "2", "--seed", "1000000") == 0
+    lines = [json.loads(x) for x in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert [e["seed"] for e in lines] == [1_000_000, 1_000_003]  # the next good seed
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["n"] == 2 and metrics["n_skipped"] == 2
+    assert metrics["seeds"]["skipped"] == [1_000_001, 1_000_002]
+    assert metrics["pick"]["n"] == 2  # skipped seeds are in no denominator
+    assert set(ran) >= {1_000_000, 1_000_001, 1_000_002, 1_000_003}
+    # without the filter the failing seeds are evaluated like any other
+    assert evaluate(tiny_model, tmp_path / "all", "--episodes", "2", "--seed", "1000001",
+                    "--no-expert-filter") == 0  # fmt: skip
+    lines = [json.loads(x) for x in (tmp_path / "all" / "episodes.jsonl").read_text().splitlines()]
+    assert [e["seed"] for e in lines] == [1_000_001, 1_000_002]
+    assert json.loads((tmp_path / "all" / "metrics.json").read_text())["n_skipped"] == 0
 
 
 def test_tasks_in_gt_mode_with_every_variation_and_videos(tiny_model: Path, tmp_path: Path) -> None:
