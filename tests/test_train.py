@@ -211,7 +211,6 @@ def test_resume_refuses_weights_of_another_config(tmp_path: Path) -> None:
         Trainer(other, samples(6), None, tmp_path, log=lambda _: None).resume()
 
 
-@pytest.mark.xfail(reason="issue 23: --resume does not yet check that the pair belongs together")
 def test_resume_refuses_weights_and_state_of_different_saves(tmp_path: Path) -> None:
     import shutil
 
@@ -222,7 +221,7 @@ def test_resume_refuses_weights_and_state_of_different_saves(tmp_path: Path) -> 
     shutil.copy(tmp_path / "state.pt", tmp_path / "state-5.pt")
     first.run()  # last is now step 10
     (tmp_path / "state-5.pt").replace(tmp_path / "state.pt")  # weights 10, state 5
-    with pytest.raises(CheckpointError):
+    with pytest.raises(CheckpointError, match=r"state\.pt is stale"):
         Trainer(tiny(10), samples(6), None, tmp_path, log=lambda _: None).resume()
 
 

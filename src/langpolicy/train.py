@@ -16,12 +16,15 @@ from torch.utils.data import DataLoader, Dataset
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.augment import StateNoise, perturb_states, word_offsets
-from langpolicy.policy.checkpoint import load_policy, save_policy
+from langpolicy.policy.checkpoint import (
+    load_training_checkpoint,
+    save_policy,
+    save_training_checkpoint,
+)
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import sample_loss_steps
 from langpolicy.policy.variants import build_policy
 from langpolicy.train_config import TrainConfig as TrainConfig  # re-exported: the recipe
-from langpolicy.weights import load_state, save_state
 
 Sample = dict[str, Any]
 """One sub-task sample (langpolicy.data.dataset items): states (T, 7), sentence, F (C, 5),
@@ -129,25 +132,26 @@ class Trainer:
             "best_val": self.best_val,
             "train": self.cfg.to_dict(),
         }
-        save_policy(self.policy, self.out / f"{name}.safetensors", extra)
-        if name == "last":
-            state = {
-                "step": torch.tensor(self.step),
-                "best_val": torch.tensor(self.best_val),
-                "optimizer": self.opt.state_dict(),
-                "rng_torch": torch.get_rng_state(),
-                "data_gen": self._gen.get_state(),
-                "order": self._order,
-                "cursor": torch.tensor(self._cursor),
-            }
-            save_state(self.out / "state.pt", state)
-            (self.out / "history.json").write_text(json.dumps(self.history))
+        if name != "last":
+            save_policy(self.policy, self.out / f"{name}.safetensors", extra)
+            return
+        state = {
+            "step": torch.tensor(self.step),
+            "best_val": torch.tensor(self.best_val),
+            "optimizer": self.opt.state_dict(),
+            "rng_torch": torch.get_rng_state(),
+            "data_gen": self._gen.get_state(),
+            "order": self._order,
+            "cursor": torch.tensor(self._cursor),
+        }
+        # weights, state and history as one unit: a reader sees the old trio or the new one
+        save_training_checkpoint(self.out, self.policy, extra, state, self.history)
 
     def resume(self) -> None:
-        """Continue exactly where `last` stopped: weights, optimizer, RNG and data order."""
-        saved = load_policy(self.out / "last.safetensors", expect=self.cfg.policy)
+        """Continue exactly where `last` stopped: weights, optimizer, RNG and data order
+        (refused when last.safetensors and state.pt are not of one save)."""
+        saved, state = load_training_checkpoint(self.out, expect=self.cfg.policy)
         self.policy.load_state_dict(saved.state_dict())
-        state = load_state(self.out / "state.pt")
         self.opt.load_state_dict(state["optimizer"])
         torch.set_rng_state(state["rng_torch"])
         self._gen.set_state(state["data_gen"])

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
+
+import torch
 
 from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.policy.base import PolicyModule
@@ -23,8 +28,10 @@ __all__ = [
     "extra_info",
     "load_policy",
     "load_state",
+    "load_training_checkpoint",
     "read_header",
     "save_policy",
+    "save_training_checkpoint",
 ]
 
 
@@ -44,7 +51,124 @@ def save_policy(
     else:
         meta.update(_member_header(policy))
         meta["sentence_bank"] = json.dumps(list(policy.bank.sentences))
-    save_weights(path, policy, meta)
+    p = Path(path)
+    try:
+        save_weights(p, policy, meta)
+    except Exception as err:  # OSError, or safetensors' own error for a failed write
+        p.with_name(p.name + ".tmp").unlink(missing_ok=True)
+        raise CheckpointError(
+            f"writing {p} failed ({_why(err)}); the file there is unchanged"
+        ) from None
+
+
+def _why(err: BaseException) -> str:
+    if isinstance(err, OSError) and err.errno:
+        return f"{errno.errorcode.get(err.errno, err.errno)}: {err.strerror}"
+    return f"{type(err).__name__}: {err}"
+
+
+# --- the training checkpoint: weights and state as one unit ---------------------------------
+WEIGHTS_NAME: Final[str] = "last.safetensors"
+STATE_NAME: Final[str] = "state.pt"
+HISTORY_NAME: Final[str] = "history.json"
+PAIR_KEY: Final[str] = "weights_sha256"
+"""The training state holds the SHA-256 of the weights file saved with it, and its step."""
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def save_training_checkpoint(
+    directory: str | Path,
+    policy: PolicyModule,
+    extra: dict[str, Any],
+    state: dict[str, Any],
+    history: list[dict[str, float]],
+) -> None:
+    """DIR/last.safetensors, DIR/state.pt and DIR/history.json as one unit.
+
+    All three are written in full to temporary files and flushed first; only then are they
+    renamed over the old ones (renames write no data, so a full disk cannot stop them half
+    way). A failed write (ENOSPC, EFBIG, EIO) removes the temporary files and raises a
+    CheckpointError: the previous checkpoint stays as it was. The state holds the weights
+    file's SHA-256 and step, which load_training_checkpoint checks."""
+    d = Path(directory)
+    tag = f".tmp-{os.getpid()}"
+    tmp_w, tmp_s, tmp_h = (d / f".{n}{tag}" for n in (WEIGHTS_NAME, STATE_NAME, HISTORY_NAME))
+    try:
+        try:
+            save_policy(policy, tmp_w, extra)
+            _fsync(tmp_w)
+            state = {**state, PAIR_KEY: _sha256(tmp_w)}
+            torch.save(state, tmp_s)
+            _fsync(tmp_s)
+            with open(tmp_h, "w") as fh:
+                fh.write(json.dumps(history))
+                fh.flush()
+                os.fsync(fh.fileno())
+        except CheckpointError as err:
+            raise CheckpointError(
+                f"writing the checkpoint in {d} failed: {err}; the previous checkpoint is intact"
+            ) from None
+        except Exception as err:
+            raise CheckpointError(
+                f"writing the checkpoint in {d} failed ({_why(err)}); the previous checkpoint "
+                "is intact"
+            ) from None
+    except BaseException:
+        for tmp in (tmp_w, tmp_s, tmp_h):
+            tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp_w, d / WEIGHTS_NAME)
+    os.replace(tmp_s, d / STATE_NAME)
+    os.replace(tmp_h, d / HISTORY_NAME)
+    fd = os.open(d, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def load_training_checkpoint(
+    directory: str | Path, expect: PolicyConfig | None = None
+) -> tuple[PolicyModule, dict[str, Any]]:
+    """The policy and the training state of DIR's last checkpoint, checked to be one pair:
+    a state whose weights hash or step differs from last.safetensors' is refused, naming the
+    file that is stale (older)."""
+    d = Path(directory)
+    weights, state_path = d / WEIGHTS_NAME, d / STATE_NAME
+    policy = load_policy(weights, expect=expect)
+    state = load_state(state_path)
+    w_step = extra_info(weights).get("step")
+    s_step = int(state["step"]) if "step" in state else None
+    pair = state.get(PAIR_KEY)
+    same_hash = pair is None or pair == _sha256(weights)
+    if (w_step is not None and s_step is not None and int(w_step) != s_step) or not same_hash:
+        if w_step is not None and s_step is not None and int(w_step) != s_step:
+            stale, fresh = (state_path, weights) if s_step < int(w_step) else (weights, state_path)
+            why = f"{weights.name} is of step {w_step}, {state_path.name} of step {s_step}"
+        else:
+            stale, fresh = state_path, weights
+            why = f"{state_path.name} was saved with other weights than {weights.name} holds"
+        raise CheckpointError(
+            f"{d}: the weights and the training state are not one checkpoint ({why}): "
+            f"{stale} is stale, {fresh} newer. Resuming would mix two saves; restore the "
+            "pair, or train from scratch into another --out"
+        )
+    return policy, state
 
 
 def _member_header(policy: PolicyModule) -> dict[str, str]:
