@@ -19,31 +19,47 @@ def tiny_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
+PICK_GREEN = "pick up the green cup"
+"""Seed 1000005's scene holds a green and a red cup, and its own task is the red one, so the
+sentence is not the seed's task."""
+POUR_YELLOW = "pour it all into the large yellow bowl"
+
+
 def test_run_writes_film_plots_and_summary(
     tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    code = main(
-        [
-            "run",
-            "pick up the red cup",
-            "--then",
-            "pour it all into the bowl",
-            "--seed",
-            "1000005",
-            "--out",
-            str(tmp_path),
-            "--model",
-            str(tiny_model),
-        ]
-    )
-    assert code == 0
+    argv = ["run", PICK_GREEN, "--then", POUR_YELLOW, "--seed", "1000005"]
+    assert main([*argv, "--out", str(tmp_path), "--model", str(tiny_model)]) == 0
     for name in ("episode.mp4", "attention.png", "trajectories.png", "summary.json"):
         assert (tmp_path / name).stat().st_size > 0, name
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["pick_text"] == "pick up the red cup"
+    assert (summary["pick_text"], summary["pour_text"]) == (PICK_GREEN, POUR_YELLOW)
+    assert summary["seed"] == 1000005
+    assert summary["scene"] == [
+        "cup-green", "cup-red", "bowl-small-square-pink", "bowl-large-square-yellow",
+        "bowl-small-square-red", "bowl-small-round-pink",
+    ]  # fmt: skip
+    assert summary["intended_by_seed"] == {"cup": "cup-red", "bowl": "bowl-small-square-pink"}
+    assert summary["perception"] == "detector"
     assert set(summary["attended"]) == {"pick", "pour"}
-    out = capsys.readouterr().out
-    assert "pick:" in out and "pour:" in out
+    episode = summary["episode"]
+    for sub in ("pick", "pour"):
+        attention = episode[f"{sub}_attention"]
+        assert sum(attention.values()) == pytest.approx(1.0, abs=1e-5)
+        top = max(attention, key=attention.__getitem__)
+        assert summary["attended"][sub] == top == episode[f"{sub}_attended"]
+    # six steps a sub-task: nothing is grasped or poured, whatever the target
+    assert episode["pick_success"] is False and episode["pour_success"] is False
+    assert episode["grasp"] is None and episode["pour_event"] is None
+    assert episode["particles_in_cup"] == episode["particles_total"] == 24
+    out = capsys.readouterr().out.splitlines()
+    pick_line = next(line for line in out if line.startswith("pick:"))
+    assert summary["attended"]["pick"] in pick_line
+    assert any(line.startswith("pour:") for line in out)
+    verdict = next(line for line in out if line.startswith("pick ") and "pour" in line)
+    assert "succeeded" not in verdict and verdict.count("failed") == 2
+    assert out[-1].startswith("wrote ")
+    assert str(tmp_path / "attention.png") in out[-1] and str(tmp_path / "episode.mp4") in out[-1]
 
 
 def test_evaluate_writes_metrics_and_one_line_per_episode(tiny_model: Path, tmp_path: Path) -> None:
@@ -80,7 +96,8 @@ def test_evaluate_writes_metrics_and_one_line_per_episode(tiny_model: Path, tmp_
         "success_constants",
     ):
         assert key in metrics, key
-    assert metrics["n"] == 2 and set(metrics["seq"]) == {"rate", "ci95", "n"}
+    assert metrics["n"] == 2 and metrics["n_skipped"] == 0
+    assert metrics["seq"]["rate"] == 0.0 and metrics["seq"]["n"] == 2  # 6 steps: no pick
     lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
     assert [json.loads(x)["seed"] for x in lines] == [1000000, 1000001]
     assert {"pick_success", "pour_success", "cup", "bowl", "quantity"} <= set(json.loads(lines[0]))
