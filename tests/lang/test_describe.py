@@ -238,6 +238,21 @@ def test_every_heldout_sentence_uses_a_heldout_word_and_all_of_them_appear() -> 
     assert seen == set(HELDOUT_WORDS)
 
 
+def test_heldout_sentences_mix_heldout_and_training_words() -> None:
+    """Each synonym class of a held-out sentence takes its held-out word with probability 1/2
+    (at least one does): most such sentences keep a training word somewhere, and many have
+    two or more held-out words. Holding out every slot, or only ever one, fails here."""
+    from langpolicy.lang.vocabulary import SYNONYM_CLASSES
+
+    found = draws(seed=51, n=600, heldout=True)
+    mixed = sum(
+        any(contains(d.text, w) for c in SYNONYM_CLASSES for w in c.words) for d in found
+    ) / len(found)
+    several = sum(sum(contains(d.text, w) for w in HELDOUT_WORDS) >= 2 for d in found) / len(found)
+    assert 0.6 < mixed < 0.97, mixed  # 0.85 measured; every slot held out gives 0.04
+    assert 0.3 < several < 0.8, several  # 0.56 measured; one slot only gives 0
+
+
 def test_same_seed_gives_the_same_description() -> None:
     scene = objs("cup-red", "cup-green", "bowl-small-round-red", "bowl-large-square-blue")
     for seed in range(20):
