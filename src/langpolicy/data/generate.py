@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
 import os
 import socket
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +35,7 @@ from langpolicy.data.schema import DatasetError, EpisodeRecord, FailureRecord
 from langpolicy.data.shards import ChunkInfo, read_chunk_info, write_chunk
 from langpolicy.errors import InvalidInputError, LangPolicyError
 from langpolicy.sim.seeds import SPLIT_RANGES
+from langpolicy.workers import WorkerPool
 
 Result = EpisodeRecord | FailureRecord
 
@@ -130,12 +129,8 @@ class GenerateResult:
 
 
 # --- workers ------------------------------------------------------------------------------
-_WORKER: dict[str, Any] = {}
-
-
-def _worker_init(heldout_words: bool) -> None:
-    _WORKER["env"] = make_env()
-    _WORKER["heldout"] = heldout_words
+def _worker_init(heldout_words: bool) -> dict[str, Any]:
+    return {"env": make_env(), "heldout": heldout_words}
 
 
 def _safe_build(seed: int, env: Any, heldout_words: bool) -> Result:
@@ -145,33 +140,36 @@ def _safe_build(seed: int, env: Any, heldout_words: bool) -> Result:
         return FailureRecord(seed, "error", f"{type(err).__name__}: {err}", False, False)
 
 
-def _worker_run(seed: int) -> tuple[int, Result]:
-    return seed, _safe_build(seed, _WORKER["env"], bool(_WORKER["heldout"]))
+def _worker_run(state: dict[str, Any], seed: int) -> Result:
+    return _safe_build(seed, state["env"], bool(state["heldout"]))
 
 
 class _Runner:
-    """Runs seeds in-process (workers == 1) or in a spawn-context process pool."""
+    """Runs seeds in-process (workers == 1) or on worker processes (langpolicy.workers: a
+    worker that dies stops the run with an error naming it; Ctrl-C reaches this process
+    alone; no worker outlives it)."""
 
     def __init__(self, workers: int, heldout_words: bool) -> None:
         self.heldout = heldout_words
         self.queue: list[int] = []
-        self.futures: set[Future[tuple[int, Result]]] = set()
         self.env: Any = None
-        self.pool: ProcessPoolExecutor | None = None
+        self.pool: WorkerPool | None = None
         if workers > 1:
-            ctx = multiprocessing.get_context("spawn")
-            self.pool = ProcessPoolExecutor(workers, ctx, _worker_init, (heldout_words,))
+            os.environ.setdefault("MUJOCO_GL", "egl")
+            self.pool = WorkerPool(
+                workers, _worker_init, (heldout_words,), _worker_run, "generate worker"
+            )
         self.window = 2 * workers if workers > 1 else 1
 
     def submit(self, seed: int) -> None:
         if self.pool is None:
             self.queue.append(seed)
         else:
-            self.futures.add(self.pool.submit(_worker_run, seed))
+            self.pool.submit(seed, seed)
 
     @property
     def busy(self) -> int:
-        return len(self.queue) + len(self.futures)
+        return len(self.queue) if self.pool is None else self.pool.busy
 
     def results(self) -> list[tuple[int, Result]]:
         if self.pool is None:
@@ -179,12 +177,12 @@ class _Runner:
                 self.env = make_env()
             seed = self.queue.pop(0)
             return [(seed, _safe_build(seed, self.env, self.heldout))]
-        done, self.futures = wait(self.futures, return_when=FIRST_COMPLETED)
-        return [f.result() for f in done]
+        seed, rec = self.pool.next_result()
+        return [(int(seed), rec)]
 
     def close(self) -> None:
         if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool.close()
         if self.env is not None:
             self.env.close()
 
@@ -233,7 +231,13 @@ def generate(cfg: GenerateConfig) -> GenerateResult:
     prepare_dir(Path(cfg.out), cfg.args)
     shard = cfg.shard
     with running_alone(Path(cfg.out), f"shard-{shard.index}-of-{shard.count}"):
-        return _generate(cfg)
+        try:
+            return _generate(cfg)
+        except KeyboardInterrupt:
+            raise KeyboardInterrupt(
+                f"the chunks written are kept in {cfg.out} (manifest: interrupted); run the "
+                "same command again to resume"
+            ) from None
 
 
 def _generate(cfg: GenerateConfig) -> GenerateResult:
@@ -268,6 +272,7 @@ def _generate(cfg: GenerateConfig) -> GenerateResult:
     upper = 0  # most episodes the seeds considered so far can give
     seed = args.seed
     status = "interrupted"
+    error = ""
 
     def flush(p: _Pending, end: int) -> None:
         eps = [r for r in p.records.values() if isinstance(r, EpisodeRecord)]
@@ -324,11 +329,14 @@ def _generate(cfg: GenerateConfig) -> GenerateResult:
         for p in list(pending.values()):  # the last chunk stops at the last seed needed
             flush(pending.pop(p.index), min(seed, p.end))
         status = "done"
+    except BaseException as err:
+        error = "interrupted (Ctrl-C)" if isinstance(err, KeyboardInterrupt) else str(err)
+        raise
     finally:
         runner.close()
         bar.close()
         try:
-            asm = _finish(root, args, known, me, status, written)
+            asm = _finish(root, args, known, me, status, written, error)
         except Exception:
             if status == "done":
                 raise
@@ -353,6 +361,7 @@ def _finish(
     me: str,
     status: str,
     written: list[int],
+    error: str = "",
 ) -> Assembly:
     for index, path in chunk_files(root).items():
         if index not in known:
@@ -362,6 +371,10 @@ def _finish(
 
     def finish(data: Manifest) -> None:
         data["shards"][me].update(status=status, chunks_written=written)
+        if error:
+            data["shards"][me]["error"] = error
+        else:
+            data["shards"][me].pop("error", None)
         record_assembly(data, asm, root)
 
     update_manifest(root, finish)

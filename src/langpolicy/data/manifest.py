@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import fcntl
 import json
+import os
 import re
+import socket
 import time
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
@@ -151,9 +153,16 @@ def running_alone(root: Path, name: str) -> Iterator[None]:
         try:
             fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "pid unknown"
             raise DatasetError(
-                f"another process is already generating {name} into {root}"
+                f"another process is already generating {name} into {root} ({holder}); "
+                "wait for it to end, or stop it and run the same command again to resume"
             ) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
+        handle.flush()
         try:
             yield
         finally:
@@ -181,6 +190,13 @@ def _is_lock(name: str) -> bool:
     return name == S.LOCK_NAME or (name.startswith(".shard-") and name.endswith(".lock"))
 
 
+def _ours(path: Path) -> bool:
+    """A lock file, or the empty chunks folder a starting run has just made."""
+    if _is_lock(path.name):
+        return True
+    return path.name == S.CHUNK_DIR and path.is_dir() and not any(path.iterdir())
+
+
 def prepare_dir(root: Path, args: DatasetArgs) -> Manifest:
     """Create the dataset directory, or check that an existing one holds this dataset.
 
@@ -191,7 +207,7 @@ def prepare_dir(root: Path, args: DatasetArgs) -> Manifest:
         raise DatasetError(f"--out {root} exists and is not a directory")
     data = read_manifest(root) if root.exists() else None
     if data is None:
-        if root.exists() and any(not _is_lock(p.name) for p in root.iterdir()):
+        if root.exists() and any(not _ours(p) for p in root.iterdir()):
             raise DatasetError(
                 f"--out {root} is not empty and holds no {S.MANIFEST_NAME}; refusing to write "
                 "a dataset into it"

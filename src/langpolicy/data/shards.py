@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import hashlib
+import io
 import os
 import uuid
 from collections.abc import Callable, Sequence
@@ -47,6 +48,9 @@ class ChunkInfo:
         return len(self.failure_seeds)
 
 
+_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+
+
 # --- atomic files -------------------------------------------------------------------------
 def fsync_dir(path: Path) -> None:
     """Flush a directory entry (after os.replace) where the platform allows it."""
@@ -87,7 +91,10 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
         if isinstance(err, OSError) and not isinstance(err, DatasetWriteError):
             reason = errno.errorcode.get(err.errno or 0, "") if err.errno else ""
             raise DatasetWriteError(
-                err.errno or 0, f"writing {path} failed ({reason or type(err).__name__}: {err})"
+                err.errno or 0,
+                f"writing {path} failed ({reason or type(err).__name__}: "
+                f"{err.strerror or err})"
+                + ("; the disk is full or a file-size limit was hit" * (err.errno in _FULL)),
             ) from err
         raise
     fsync_dir(path.parent)
@@ -110,15 +117,26 @@ def _put(f: h5py.File, key: str, arr: np.ndarray, kind: Kind) -> None:
         f.create_dataset(key, data=arr, shape=arr.shape, dtype=arr.dtype)
 
 
-def _fill(path: Path, attrs: dict[str, Any], cols: dict[str, tuple[np.ndarray, Kind]]) -> None:
-    with h5py.File(path, "w", libver="latest") as f:
+def _build(attrs: dict[str, Any], cols: dict[str, tuple[np.ndarray, Kind]]) -> bytes:
+    """The chunk file's bytes, built in memory: HDF5 never writes to the disk itself, so a
+    full disk (ENOSPC, EFBIG) fails one plain write, not the HDF5 library half way (which
+    left h5py errors and, at exit, a segfault)."""
+    buf = io.BytesIO()
+    with h5py.File(buf, "w", libver="latest") as f:
         for key, value in attrs.items():
             f.attrs[key] = value
         for key, (arr, kind) in cols.items():
             _put(f, key, arr, kind)
-    with h5py.File(path, "r+") as f:  # the checksum is taken from what was written
+    with h5py.File(buf, "r+") as f:  # the checksum is taken from what was written
         f.attrs[S.ATTR_DIGEST] = content_digest(f)
         f.attrs[S.ATTR_COMPLETE] = True
+    return buf.getvalue()
+
+
+def _fill(path: Path, attrs: dict[str, Any], cols: dict[str, tuple[np.ndarray, Kind]]) -> None:
+    data = _build(attrs, cols)
+    with open(path, "wb") as fh:
+        fh.write(data)
 
 
 def write_chunk(
