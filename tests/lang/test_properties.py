@@ -1,0 +1,87 @@
+"""Rules of the tokenizer and the sentence generator that hold for every input (hypothesis)."""
+
+from __future__ import annotations
+
+import string
+import warnings
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from langpolicy.lang.describe import describe_pick, describe_pour
+from langpolicy.lang.tokenize import tokenize
+from langpolicy.lang.vocabulary import FEATURE_WORDS, HELDOUT_WORDS
+from langpolicy.sim.objects import OBJECT_CLASSES, ObjectClass
+
+PROPERTY = settings(max_examples=80, deadline=None, derandomize=True, database=None)
+
+texts = st.text(
+    alphabet=st.sampled_from(string.ascii_letters + string.digits + " .,!?-'éÜß\t\n"),
+    max_size=60,
+)
+
+
+@PROPERTY
+@given(texts)
+def test_tokens_are_lowercase_ascii_words_and_tokenizing_twice_changes_nothing(
+    text: str,
+) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        words = tokenize(text, max_words=100)
+    assert all(w and set(w) <= set(string.ascii_lowercase) for w in words)
+    assert tokenize(" ".join(words), max_words=100) == words
+    # an independent reading: runs of ASCII letters, with non-ASCII letters removed first
+    kept = "".join(c for c in text if c.isascii() or not c.isalpha())
+    runs = "".join(c.lower() if c.isascii() and c.isalpha() else " " for c in kept).split()
+    assert words == runs
+
+
+@PROPERTY
+@given(texts, st.integers(1, 6))
+def test_at_most_max_words_and_they_are_the_first_ones(text: str, max_words: int) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        every = tokenize(text, max_words=100)
+        kept = tokenize(text, max_words=max_words)
+    assert kept == every[:max_words]
+
+
+scenes = st.lists(st.sampled_from(OBJECT_CLASSES), min_size=1, max_size=7, unique=True)
+
+
+def _contains(text: str, phrase: str) -> bool:
+    return f" {phrase} " in f" {text} "
+
+
+def _resolve(text: str, objects: list[ObjectClass], kind: str) -> list[str]:
+    """The objects of `kind` whose features agree with every feature word in `text` (every
+    synonym, held-out ones included): an independent reading of the sentence."""
+    named: dict[str, set[str]] = {}
+    for feature, values in FEATURE_WORDS.items():
+        for value, cls in values.items():
+            if any(_contains(text, w) for w in cls.all_words):
+                named.setdefault(feature, set()).add(value)
+    return [
+        o.id
+        for o in objects
+        if o.kind == kind and all(o.features()[f] in vs for f, vs in named.items())
+    ]
+
+
+@PROPERTY
+@given(scenes, st.integers(0, 2**32 - 1), st.booleans(), st.sampled_from(["some", "all"]))
+def test_every_description_resolves_to_its_target_alone(
+    objects: list[ObjectClass], seed: int, heldout: bool, quantity: str
+) -> None:
+    rng = np.random.default_rng(seed)
+    for o in objects:
+        if o.kind == "cup":
+            d = describe_pick(objects, o.id, rng, heldout)
+        else:
+            d = describe_pour(objects, o.id, quantity, rng, heldout)  # type: ignore[arg-type]
+        assert d.target == o.id
+        assert _resolve(d.text, objects, o.kind) == [o.id], d.text
+        found = [w for w in HELDOUT_WORDS if _contains(d.text, w)]
+        assert bool(found) is heldout, (d.text, found)  # training sentences: none at all
