@@ -292,7 +292,12 @@ def build_parser() -> argparse.ArgumentParser:
     dsub = p.add_subparsers(dest="dataset_command", required=True)
     q = dsub.add_parser("stats", help="print statistics and write DIR/contact_sheet.png")
     q.add_argument("dir", metavar="DIR")
-    q.add_argument("--verify", action="store_true", help="recompute every chunk checksum")
+    q.add_argument(
+        "--verify",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="recompute every chunk checksum (the default; --no-verify skips it)",
+    )
     q.add_argument("--no-contact-sheet", action="store_true")
     q.set_defaults(func=cmd_dataset_stats)
     q = dsub.add_parser("merge", help="copy the chunks of shard directories into one")

@@ -26,7 +26,7 @@ from langpolicy.data.columns import Columns, read_columns
 from langpolicy.data.manifest import load_manifest
 from langpolicy.data.record import decode_png
 from langpolicy.data.schema import CorruptChunkError, DatasetError
-from langpolicy.data.shards import read_chunk_info
+from langpolicy.data.shards import ChunkInfo, read_chunk_info
 from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.lang.tokenize import tokenize
 from langpolicy.sim.seeds import SPLIT_RANGES, split_of
@@ -62,8 +62,9 @@ class DatasetConfig:
     """Whose candidates F an item holds: "oracle" (the ground truth stored with each episode,
     in a seeded random order) or the name of a sidecar file DIR/candidates-<name>.h5, e.g.
     "detector" (in the detector's confidence order; see data/candidate_file.py)."""
-    verify: bool = False
-    """Recompute each chunk's checksum when opening (reads every byte once)."""
+    verify: bool = True
+    """Recompute each chunk's checksum when this process first opens it (reads every byte
+    once; a damaged chunk is refused by name). The cost at start-up: docs/reliability.md."""
     cache_chunks: int = 32
     """Chunks whose arrays a process keeps in memory (each worker its own cache)."""
 
@@ -77,6 +78,32 @@ class DatasetConfig:
             )
         if self.cache_chunks < 1:
             raise InvalidInputError(f"cache_chunks must be >= 1, got {self.cache_chunks}")
+
+
+_VERIFIED: dict[tuple[str, int, int], ChunkInfo] = {}
+"""Chunks whose checksum this process has verified, by (path, size, mtime): verified once."""
+_REDO: Final[str] = (
+    "; run `langpolicy generate` with the dataset's arguments again to redo the damaged "
+    "chunk (it verifies every chunk and rewrites those that fail)"
+)
+
+
+def _open_chunk(path: Path, verify: bool) -> ChunkInfo:
+    """read_chunk_info, verifying the checksum on the first open of this file only."""
+    try:
+        st = path.stat()
+    except OSError as err:
+        raise CorruptChunkError(f"chunk {path} cannot be read: {err.strerror}") from None
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if verify and key in _VERIFIED:
+        return _VERIFIED[key]
+    try:
+        info = read_chunk_info(path, verify=verify)
+    except CorruptChunkError as err:
+        raise CorruptChunkError(f"{err}{_REDO}") from None
+    if verify:
+        _VERIFIED[key] = info
+    return info
 
 
 class DemonstrationDataset(Dataset[Item]):
@@ -99,9 +126,9 @@ class DemonstrationDataset(Dataset[Item]):
         rows: list[tuple[int, int, int, int]] = []  # chunk, row, subtask, seed
         for c, entry in enumerate(manifest["used"]):
             path = self.root / entry["file"]
-            info = read_chunk_info(path, verify=self.config.verify)
+            info = _open_chunk(path, self.config.verify)
             if info.digest != entry["sha256"]:
-                raise CorruptChunkError(f"chunk {path} differs from the one in the manifest")
+                raise CorruptChunkError(f"chunk {path} differs from the one in the manifest{_REDO}")
             self.paths.append(path)
             for row, seed in enumerate(info.seeds[: int(entry["episodes_used"])]):
                 if self.config.split is None or split_of(seed) == self.config.split:

@@ -16,7 +16,7 @@ from langpolicy.data import schema as S
 from langpolicy.data.columns import read_columns
 from langpolicy.data.manifest import load_manifest
 from langpolicy.data.record import decode_png
-from langpolicy.data.schema import CorruptChunkError
+from langpolicy.data.schema import CorruptChunkError, DatasetError
 from langpolicy.data.shards import atomic_write, read_chunk_info
 from langpolicy.lang.describe import FEATURE_SET_NAMES
 
@@ -53,13 +53,27 @@ class DatasetStats:
         return self.bytes / self.episodes if self.episodes else 0.0
 
 
-def compute_stats(root: str | Path, verify: bool = False) -> DatasetStats:
+def compute_stats(root: str | Path, verify: bool = True) -> DatasetStats:
     """Statistics of the episodes the manifest says make up the dataset (also if incomplete).
 
-    A chunk that does not open or fails its checks raises CorruptChunkError naming it.
+    A chunk that does not open, fails its checks or (with `verify`, the default) its
+    checksum, or whose data do not decode, raises CorruptChunkError naming it; a damaged
+    manifest raises DatasetError naming it. Nothing else escapes.
     """
     root = Path(root)
+    if not root.is_dir():
+        raise DatasetError(f"{root} is not a dataset directory (no such directory)")
     manifest = load_manifest(root)
+    try:
+        return _compute(root, manifest, verify)
+    except (KeyError, TypeError, ValueError, AttributeError) as err:
+        raise DatasetError(
+            f"{root / S.MANIFEST_NAME} is damaged ({type(err).__name__}: {err}); run "
+            "`langpolicy generate` with the dataset's arguments again to rebuild it"
+        ) from None
+
+
+def _compute(root: Path, manifest: dict[str, Any], verify: bool) -> DatasetStats:
     st = DatasetStats(
         root, str(manifest.get("status")), str(manifest.get("reason", "")), manifest["args"]
     )
@@ -73,8 +87,13 @@ def compute_stats(root: str | Path, verify: bool = False) -> DatasetStats:
         take = int(entry["episodes_used"])
         st.bytes += info.bytes
         st.chunks += 1
-        with h5py.File(path, "r") as f:
-            cols = read_columns(f)
+        try:
+            with h5py.File(path, "r") as f:
+                cols = read_columns(f)
+        except (OSError, KeyError, ValueError, TypeError) as err:  # e.g. a flip in gzip data
+            raise CorruptChunkError(
+                f"chunk {path} is damaged: its data do not decode ({type(err).__name__}: {err})"
+            ) from None
         closing = k == len(used) - 1 and st.status == "complete"
         _add_chunk(st, cols, take, int(last_seed) if closing and last_seed is not None else None)
         st.episodes += take
@@ -167,10 +186,16 @@ def contact_sheet(root: str | Path, out: Path | None = None, n: int = 12, cols: 
         with f:
             take = min(int(entry["episodes_used"]), n - len(tiles))
             for row in range(take):
-                image = decode_png(np.asarray(f[f"pick/{S.IMAGE_PNG}"][row]))
-                seed = int(f[f"{S.G_EPISODE}/{S.SEED}"][row])
-                pick = f[f"pick/{S.SENTENCE}"].asstr()[row]
-                pour = f[f"pour/{S.SENTENCE}"].asstr()[row]
+                try:
+                    image = decode_png(np.asarray(f[f"pick/{S.IMAGE_PNG}"][row]))
+                    seed = int(f[f"{S.G_EPISODE}/{S.SEED}"][row])
+                    pick = f[f"pick/{S.SENTENCE}"].asstr()[row]
+                    pour = f[f"pour/{S.SENTENCE}"].asstr()[row]
+                except Exception as err:  # h5py, zlib and PIL raise many kinds
+                    raise CorruptChunkError(
+                        f"chunk {path} is damaged: row {row} does not decode "
+                        f"({type(err).__name__}: {err})"
+                    ) from None
                 tiles.append((image[::2, ::2], [f"seed {seed}", f"1. {pick}", f"2. {pour}"]))
         if len(tiles) >= n:
             break
