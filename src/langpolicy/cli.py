@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from langpolicy.cli_args import positive_int, seed_arg
+from langpolicy.cli_ground import add_ground_parsers
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
 from langpolicy.errors import LangPolicyError
@@ -72,6 +73,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         args.out,
         perception=args.perception,
         detector=args.detector,
+        status=_status,
     )
     for line in report.lines:
         print(line)
@@ -80,22 +82,39 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from langpolicy.evaluate.command import run_command
+    from langpolicy.cli_ground import EXIT_REFUSED, ask_terminal
+    from langpolicy.evaluate.command import RefusedError, run_command
 
-    report = run_command(
-        _model(args.model),
-        args.text,
-        args.then,
-        args.seed,
-        args.out,
-        video=not args.no_video,
-        perception=args.perception,
-        detector=args.detector,
-    )
+    ask = ask_terminal if sys.stdin.isatty() and not args.force else None
+    try:
+        report = run_command(
+            _model(args.model),
+            args.text,
+            args.then,
+            args.seed,
+            args.out,
+            video=not args.no_video,
+            perception=args.perception,
+            detector=args.detector,
+            force=args.force,
+            ask=ask,
+            status=_status,
+        )
+    except (RefusedError, EOFError) as err:
+        groundings = getattr(err, "groundings", {})
+        for g in groundings.values():
+            if not g.ok:
+                print(f"{g.subtask}: {g.message}")
+        print("nothing moved; rephrase, or pass --force to act anyway")
+        return EXIT_REFUSED
     for line in report.lines:
         print(line)
     print(f"wrote {', '.join(report.summary['files'].values())}")
     return 0
+
+
+def _status(line: str) -> None:
+    print(f"... {line}", file=sys.stderr, flush=True)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -226,6 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
     p.add_argument("--no-video", action="store_true")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="act even on a sentence that fits no object or several (default: say so, exit 3)",
+    )
     _perception_args(p)
     p.set_defaults(func=cmd_run)
 
@@ -306,6 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=cmd_dataset_merge)
 
     add_pipeline_parsers(sub)
+    add_ground_parsers(sub)
     return parser
 
 

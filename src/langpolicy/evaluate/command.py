@@ -5,14 +5,28 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any, Final
 
 import numpy as np
 
-from langpolicy.errors import InvalidInputError
+from langpolicy.errors import InvalidInputError, LangPolicyError
+from langpolicy.evaluate.metrics import quantity_matches
 from langpolicy.evaluate.perception import make_perception
-from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, RunnerConfig, run_episode
+from langpolicy.evaluate.runner import (
+    STREAM_EVAL_ORDER,
+    EpisodeOutcome,
+    Perception,
+    RunnerConfig,
+    generated_texts,
+    ground_texts,
+    perceive,
+    run_episode,
+)
+from langpolicy.grounding.parser import Grounder
+from langpolicy.grounding.resolve import Grounding, Seen, choice_instruction
 from langpolicy.policy.checkpoint import extra_info, load_policy
+from langpolicy.sim.env import EnvConfig, TabletopEnv
 from langpolicy.sim.scene import sample_scene
 from langpolicy.sim.seeds import stream
 from langpolicy.viz.plots import plot_attention, plot_trajectories
@@ -43,6 +57,57 @@ def attention_line(
     return top, line + (f"; the robot went for {top}, the most attended" if committed else "")
 
 
+Ask = Callable[[Grounding], str]
+"""Put a grounding's question to a person; returns their answer: a choice's number (1-based)
+or a new sentence."""
+
+
+class RefusedError(LangPolicyError):
+    """A sentence fits no object on the table, or several: the robot did not move."""
+
+    def __init__(self, groundings: dict[str, Grounding]) -> None:
+        self.groundings = groundings
+        bad = [g for g in groundings.values() if not g.ok]
+        super().__init__(" ".join(f"{g.subtask}: {g.message}" for g in bad))
+
+
+def answer_text(grounding: Grounding, answer: str, seen: list[Seen]) -> str:
+    """The sentence a person's answer stands for: choice number k gives the k-th choice's
+    instruction; anything else is a new sentence."""
+    a = answer.strip()
+    if a.isdigit():
+        k = int(a)
+        if not 1 <= k <= len(grounding.choices):
+            raise InvalidInputError(f"choose 1 to {len(grounding.choices)}, got {k}")
+        return choice_instruction(grounding, grounding.choices[k - 1][0], seen)
+    return a
+
+
+def resolve_sentences(
+    env: TabletopEnv,
+    perception: Perception,
+    texts: dict[str, str],
+    ask: Ask | None,
+    grounder: Grounder | None = None,
+    max_questions: int = 5,
+) -> dict[str, Grounding]:
+    """Ground the sentences; while one is not resolved and `ask` is given, put its question
+    and ground the answer instead."""
+    seen = perceive(env, perception)
+    groundings = ground_texts(seen, texts, grounder)
+    for _ in range(max_questions):
+        bad = [k for k, g in groundings.items() if not g.ok]
+        if not bad or ask is None:
+            break
+        for k in bad:
+            try:
+                texts[k] = answer_text(groundings[k], ask(groundings[k]), seen)
+            except InvalidInputError:
+                continue  # asked again on the next round
+        groundings = ground_texts(seen, texts, grounder)
+    return groundings
+
+
 def run_command(
     model: str | Path,
     pick_text: str,
@@ -53,12 +118,20 @@ def run_command(
     video: bool = True,
     perception: str = "detector",
     detector: str | Path | None = None,
+    force: bool = False,
+    ask: Ask | None = None,
+    status: Callable[[str], None] | None = None,
 ) -> RunReport:
-    """Build the seed's scene, run the policy on the sentences, write film, plots, JSON.
+    """Build the seed's scene, ground the sentences, run the policy on them, write film,
+    plots and JSON; the outcome is judged against the sentences.
 
-    `perception` "detector" (the shipped one unless `detector` is given) or "oracle"."""
+    A sentence that fits no object or several raises RefusedError before any physics step,
+    unless `ask` resolves it with a person or `force` acts anyway. `perception` "detector"
+    (the shipped one unless `detector` is given) or "oracle"."""
+    say = status or (lambda _: None)
     if not pick_text.strip():
         raise InvalidInputError("the pick sentence is empty; say which cup to pick up")
+    say("loading the policy and the grounder")
     policy = load_policy(model)
     extra = extra_info(model)
     cfg = RunnerConfig(
@@ -66,16 +139,23 @@ def run_command(
         max_pour_steps=int(extra.get("max_pour_steps", 320)),
     )
     scene = sample_scene(seed)
-    film = EpisodeFilm({"pick": pick_text, "pour": pour_text or ""}, stride=2 if video else 10**9)
-    outcome = run_episode(
-        policy,
-        scene,
-        make_perception(perception, stream(seed, STREAM_EVAL_ORDER), detector),
-        pick_text=pick_text,
-        pour_text=pour_text,
-        cfg=cfg,
-        observer=film,
+    percept = make_perception(perception, stream(seed, STREAM_EVAL_ORDER), detector)
+    env = TabletopEnv(
+        EnvConfig(max_steps=cfg.max_pick_steps + cfg.max_pour_steps + 100), render_mode=None
     )
+    env.reset(options={"scene": scene})
+    if pour_text is None:
+        pour_text = generated_texts(scene)[1]
+    texts = {"pick": pick_text, "pour": pour_text}
+    groundings = resolve_sentences(env, percept, texts, ask)
+    if not all(g.ok for g in groundings.values()) and not force:
+        raise RefusedError(groundings)
+    say("running the episode (pick, then pour)")
+    film = EpisodeFilm(dict(texts), stride=2 if video else 10**9)
+    outcome = run_episode(
+        policy, scene, percept, pick_text=texts["pick"], pour_text=texts["pour"], cfg=cfg,
+        env=env, observer=film, force=force, judge="sentence",
+    )  # fmt: skip
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
     files = {"attention": str(d / "attention.png"), "trajectories": str(d / "trajectories.png")}
@@ -91,15 +171,14 @@ def run_command(
             continue
         attended[name], line = attention_line(name, sub.attention, policy.config.commit_attention)
         lines.append(line)
-    lines.append(
-        f"pick {'succeeded' if outcome.pick_success else 'failed'}; "
-        f"pour {'succeeded' if outcome.pour_success else 'failed'}"
-    )
+    lines.extend(verdict_lines(outcome))
     summary = {
         "seed": seed,
         "scene": [o.id for o in scene.objects],
-        "pick_text": pick_text,
-        "pour_text": outcome.pour.text if outcome.pour else pour_text,
+        "pick_text": texts["pick"],
+        "pour_text": texts["pour"],
+        "grounding": outcome.grounding,
+        "judged": {"cup": outcome.cup, "bowl": outcome.bowl, "quantity": outcome.quantity},
         "intended_by_seed": {"cup": scene.task.cup, "bowl": scene.task.bowl},
         "perception": perception,
         "attended": attended,
@@ -108,6 +187,27 @@ def run_command(
     }
     (d / "summary.json").write_text(json.dumps(summary, indent=2, default=_np))
     return RunReport(summary, lines)
+
+
+def verdict_lines(outcome: EpisodeOutcome) -> list[str]:
+    """What happened, against what the sentences asked: the cup, the bowl, the amount."""
+    flat = outcome.to_json()
+    grasped = "held" if outcome.pick_success else "not held"
+    lines = [f"pick {'succeeded' if outcome.pick_success else 'failed'}: {outcome.cup} {grasped}"]
+    total = flat["particles_total"] or 0
+    into = flat["particles_in_target"] or 0
+    fraction = flat["poured_fraction"]
+    amount = (
+        f"poured {fraction:.0%} of the cup ({outcome.quantity!r} asked: "
+        f"{'fits' if quantity_matches(outcome.quantity, fraction) else 'does not fit'})"
+        if fraction is not None
+        else "nothing poured"
+    )
+    lines.append(
+        f"pour {'succeeded' if outcome.pour_success else 'failed'}: {into}/{total} particles "
+        f"into {outcome.bowl}; {amount}"
+    )
+    return lines
 
 
 def _np(value: object) -> object:

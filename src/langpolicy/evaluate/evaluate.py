@@ -121,6 +121,7 @@ class _Evaluator:
             cfg=self.cfg,
             observer=film,
             gt_states=gt,
+            judge="scene",  # the task is known: judge against it, not the grounding
         )
         mae: dict[str, float | None] = {"pick": None, "pour": None}
         if demo is not None and demo.success:

@@ -139,10 +139,41 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "pin": {"mean": _mean(pin), "n": len(pin)},
         "qdif": qdif,
         "by_features": by_features,
+        "quantity_obeyed": quantity_obeyed(episodes),
+        "refused": refused(episodes),
         "n_blowup": sum(e["status"] == "blowup" for e in episodes),
         "n_timeout": sum(e["status"] == "timeout" for e in episodes),
         "success_constants": dict(SUCCESS_CONSTANTS),
     }
+
+
+def refused(episodes: Sequence[dict[str, Any]]) -> dict[str, int]:
+    """Episodes the robot refused before moving, by the first sentence's reason: it fitted
+    no object ("no_match") or several ("ambiguous"). Each is also a failure in every rate."""
+    counts = {"no_match": 0, "ambiguous": 0, "n": 0}
+    for e in episodes:
+        if e.get("status") != "refused":
+            continue
+        counts["n"] += 1
+        reasons = [e.get(f"{k}_grounding") for k in SUBTASKS]
+        reason = next((r for r in reasons if r in ("no_match", "ambiguous")), None)
+        if reason is not None:
+            counts[reason] += 1
+    return counts
+
+
+def quantity_obeyed(episodes: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per commanded quantity, among the pours that landed (pour success): the share whose
+    poured fraction falls in the commanded class (QDIF_THRESHOLDS)."""
+    out = {}
+    for q in QDIF_THRESHOLDS:
+        flags = [
+            quantity_matches(q, e["poured_fraction"])
+            for e in episodes
+            if e["quantity"] == q and e["pour_success"]
+        ]
+        out[q] = rate(flags)
+    return out
 
 
 def _rate_value(flags: Sequence[bool]) -> float:

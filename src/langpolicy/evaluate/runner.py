@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Final, Protocol
+from typing import TYPE_CHECKING, Any, Final, Literal, Protocol
 
 import numpy as np
 
 from langpolicy.constants import N_DOF
 from langpolicy.data.candidates import CandidateSlots
 from langpolicy.data.record import STREAM_LANGUAGE
-from langpolicy.errors import InvalidInputError
+from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.evaluate.events import EpisodeProbe
 from langpolicy.lang.describe import Description, describe_pick, describe_pour
 from langpolicy.policy.base import ActOutput, PolicyModule
@@ -20,6 +20,10 @@ from langpolicy.sim.scene import Scene
 from langpolicy.sim.seeds import stream
 from langpolicy.sim.variation import Push
 
+if TYPE_CHECKING:
+    from langpolicy.grounding.parser import Grounder
+    from langpolicy.grounding.resolve import Grounding, Seen
+
 PHI_DONE: Final[float] = 0.95
 """A sub-task ends when the policy's phase reaches this (or at the step limit)."""
 PICK_JUDGE_STEPS: Final[int] = 20
@@ -27,6 +31,9 @@ PICK_JUDGE_STEPS: Final[int] = 20
 POUR_SETTLE_STEPS: Final[int] = 10
 """After the pour, particles in flight get 0.5 s to land before they are counted."""
 STREAM_EVAL_ORDER: Final[int] = 7
+GROUNDING_MODES: Final[tuple[str, ...]] = ("instruction", "check", "off")
+"""How an episode uses the grounder (RunnerConfig.grounding)."""
+JUDGES: Final[tuple[str, ...]] = ("sentence", "scene")
 
 
 Observer = Callable[[str, TabletopEnv, ActOutput, CandidateSlots], None]
@@ -52,12 +59,20 @@ class RunnerConfig:
     """EnvConfig.lighting: None (the training lights) or "heldout" (the illumination test)."""
     push: Push | None = None
     """Push the arm once during the pick, at 30% of the tool's way to the cup (Fig. 4)."""
+    grounding: Literal["instruction", "check", "off"] = "instruction"
+    """"instruction": each sentence is grounded against the first camera image before the
+    robot moves; an episode whose sentence fits no object or several is refused (a failure,
+    no physics stepped), and the policy reads the grounded target's description in its
+    training words (`Grounding.instruction`). "check": the same refusal, but the policy reads
+    the user's own words. "off": no grounding (the paper's protocol)."""
 
     def __post_init__(self) -> None:
         if self.max_pick_steps < 1 or self.max_pour_steps < 1:
             raise InvalidInputError(
                 f"step limits must be >= 1, got {self.max_pick_steps}, {self.max_pour_steps}"
             )
+        if self.grounding not in GROUNDING_MODES:
+            raise unknown("grounding mode", self.grounding, GROUNDING_MODES)
 
 
 @dataclass
@@ -91,6 +106,8 @@ class EpisodeOutcome:
     mode: str = "cl"
     events: dict[str, Any] = field(default_factory=dict)
     """grasp, pour_event (Event.to_json or None) and push (None or its step and wrench)."""
+    grounding: dict[str, Any] = field(default_factory=dict)
+    """{"pick": Grounding.to_json(), "pour": ...}; empty when grounding was off."""
 
     @property
     def seq_success(self) -> bool:
@@ -104,6 +121,7 @@ class EpisodeOutcome:
                 d[key].pop("states")
                 d[key].pop("tools")
         events = d.pop("events")
+        grounding = d.get("grounding") or {}
         p = self.particles
         total = int(p.get("total", 0))
         in_bowls = sum(p.get("in_bowl", {}).values())
@@ -125,6 +143,8 @@ class EpisodeOutcome:
             "grasp": events.get("grasp"),
             "pour_event": events.get("pour_event"),
             "push": events.get("push"),
+            "pick_grounding": (grounding.get("pick") or {}).get("status"),
+            "pour_grounding": (grounding.get("pour") or {}).get("status"),
         }
         return {**d, **flat}
 
@@ -216,6 +236,62 @@ def _hold(
     return state, info, False
 
 
+def perceive(env: TabletopEnv, perception: Perception) -> list[Seen]:
+    """The objects perception reports in the current camera image (no physics step)."""
+    from langpolicy.grounding.resolve import seen_from_slots
+
+    slots = perception.candidates(env, env.render(), "")
+    return seen_from_slots(slots.ids, slots.features, slots.mask)
+
+
+def ground_texts(
+    seen: Sequence[Seen], texts: Mapping[str, str], grounder: Grounder | None = None
+) -> dict[str, Grounding]:
+    """Ground the "pick" and "pour" sentences of `texts` against the seen objects."""
+    from langpolicy.grounding.parser import load_grounder
+    from langpolicy.grounding.resolve import ground
+
+    grounder = grounder or load_grounder()
+    names = [k for k in ("pick", "pour") if texts.get(k)]
+    beliefs = grounder.parse_batch([texts[k] for k in names])
+    return {k: ground(b, k, seen) for k, b in zip(names, beliefs, strict=True)}
+
+
+def ground_episode(
+    env: TabletopEnv,
+    perception: Perception,
+    texts: Mapping[str, str],
+    grounder: Grounder | None = None,
+) -> dict[str, Grounding]:
+    """Ground the pick and pour sentences against the scene as the camera first sees it,
+    with the perception that runs the episode; `env` must be reset. Steps no physics."""
+    return ground_texts(perceive(env, perception), texts, grounder)
+
+
+def _judged_task(scene: Scene, groundings: Mapping[str, Grounding]) -> Scene:
+    """The scene with the task its sentences name: each grounded target that is a scene
+    object replaces the seed's, and the pour's quantity the seed's."""
+    pick, pour = groundings.get("pick"), groundings.get("pour")
+    cup = pick.target if pick is not None and pick.target in scene.ids else None
+    bowl = pour.target if pour is not None and pour.target in scene.ids else None
+    quantity = pour.quantity if pour is not None and pour.ok else None
+    return scene.with_task(cup, bowl, quantity)
+
+
+def _refused(
+    scene: Scene, texts: Mapping[str, str], groundings: Mapping[str, Grounding], mode: str
+) -> EpisodeOutcome:
+    """The outcome of an episode whose sentences were not grounded: nothing moved."""
+    pick = SubtaskOutcome(texts["pick"], (), {}, "", 0, False, [], [])
+    pour = SubtaskOutcome(texts["pour"], (), {}, "", 0, False, [], []) if texts["pour"] else None
+    task = scene.task
+    return EpisodeOutcome(
+        scene.seed, task.cup, task.bowl, task.quantity, pick, pour, False, False, {},
+        "refused", mode, {"grasp": None, "pour_event": None, "push": None},
+        {k: g.to_json() for k, g in groundings.items()},
+    )  # fmt: skip
+
+
 def run_episode(
     policy: PolicyModule,
     scene: Scene,
@@ -228,15 +304,27 @@ def run_episode(
     heldout_words: bool = False,
     observer: Observer | None = None,
     gt_states: Mapping[str, np.ndarray] | None = None,
+    grounder: Grounder | None = None,
+    force: bool = False,
+    judge: Literal["sentence", "scene"] | None = None,
 ) -> EpisodeOutcome:
     """The sequential task: pick sentence, then pour sentence from wherever the pick left
     the robot and the cup. Never ends on a simulator success signal.
 
-    `gt_states` ({"pick": (T, 7), "pour": (T', 7)}, a demonstration's recorded states) runs
-    GT mode: the policy is given those states instead of the simulated ones, and its
-    targets are still executed in the simulator.
+    Sentences not given are the generator's for the seed's own task. Each sentence is first
+    grounded (`cfg.grounding`, `ground_episode`); one that fits no object or several ends
+    the episode as "refused" before any physics step, unless `force`. `judge` "sentence"
+    (the default when a sentence is given) judges success against the objects and the
+    quantity the sentences name; "scene" against the scene's task (evaluation, where the
+    task is known). `gt_states` ({"pick": (T, 7), "pour": (T', 7)}, a demonstration's
+    recorded states) runs GT mode: the policy is given those states instead of the
+    simulated ones, and its targets are still executed in the simulator.
     """
     cfg = cfg or RunnerConfig()
+    if judge is None:
+        judge = "sentence" if (pick_text or pour_text) else "scene"
+    if judge not in JUDGES:
+        raise unknown("judge", judge, JUDGES)
     env = env or TabletopEnv(
         EnvConfig(max_steps=cfg.max_pick_steps + cfg.max_pour_steps + 100, lighting=cfg.lighting),
         render_mode=None,
@@ -246,8 +334,20 @@ def run_episode(
         gen_pick, gen_pour = generated_texts(scene, heldout_words)
         pick_text = pick_text or gen_pick
         pour_text = pour_text or gen_pour
-    task = scene.task
+    texts = {"pick": pick_text, "pour": pour_text}
     mode = "cl" if feeds is None else "gt"
+    groundings: dict[str, Grounding] = {}
+    reads = dict(texts)
+    if cfg.grounding != "off":
+        env.reset(options={"scene": scene})
+        groundings = ground_episode(env, perception, texts, grounder)
+        if not all(g.ok for g in groundings.values()) and not force:
+            return _refused(scene, texts, groundings, mode)
+        if judge == "sentence":
+            scene = _judged_task(scene, groundings)
+        if cfg.grounding == "instruction":
+            reads = {k: g.instruction or texts[k] for k, g in groundings.items()}
+    task = scene.task
     probe = EpisodeProbe(task.cup, task.bowl, cfg.push)
 
     def ended(
@@ -259,36 +359,17 @@ def run_episode(
         status: str,
     ) -> EpisodeOutcome:
         return EpisodeOutcome(
-            scene.seed,
-            task.cup,
-            task.bowl,
-            task.quantity,
-            pick,
-            pour,
-            pick_ok,
-            pour_ok,
-            particles,
-            status,
-            mode,
-            probe.to_json(),
-        )
+            scene.seed, task.cup, task.bowl, task.quantity, pick, pour, pick_ok, pour_ok,
+            particles, status, mode, probe.to_json(),
+            {k: g.to_json() for k, g in groundings.items()},
+        )  # fmt: skip
 
     state, info = env.reset(options={"scene": scene})
     state, pick, blown, info = _subtask(
-        env,
-        policy,
-        perception,
-        state,
-        info,
-        pick_text,
-        task.cup,
-        cfg.max_pick_steps,
-        cfg,
-        "pick",
-        observer,
-        probe,
-        None if feeds is None else feeds["pick"],
-    )
+        env, policy, perception, state, info, reads["pick"], task.cup, cfg.max_pick_steps, cfg,
+        "pick", observer, probe, None if feeds is None else feeds["pick"],
+    )  # fmt: skip
+    pick.text = texts["pick"]
     if blown:
         return ended(pick, None, False, False, {}, "blowup")
     state, info, blown = _hold(env, state, PICK_JUDGE_STEPS)  # judged over the next second
@@ -298,20 +379,10 @@ def run_episode(
     # finish the sub-task it was given
     pick_success = bool(info["pick_success"]) and not pick.timed_out
     state, pour, blown, info = _subtask(
-        env,
-        policy,
-        perception,
-        state,
-        info,
-        pour_text,
-        task.bowl,
-        cfg.max_pour_steps,
-        cfg,
-        "pour",
-        observer,
-        probe,
-        None if feeds is None else feeds["pour"],
-    )
+        env, policy, perception, state, info, reads["pour"], task.bowl, cfg.max_pour_steps, cfg,
+        "pour", observer, probe, None if feeds is None else feeds["pour"],
+    )  # fmt: skip
+    pour.text = texts["pour"]
     if not blown:
         state, info, blown = _hold(env, state, POUR_SETTLE_STEPS, probe, "pour")
     status = "blowup" if blown else ("timeout" if pick.timed_out or pour.timed_out else "ok")

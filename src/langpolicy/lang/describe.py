@@ -220,6 +220,102 @@ def describe_pour(
     return Description(text, target.id, feature_set_name(features), quantity)
 
 
+# --- descriptions that fit nothing, or several objects -------------------------------------
+
+
+@dataclass(frozen=True)
+class Unresolvable:
+    """A generated instruction that names no object of the scene (``status`` "no_match") or
+    several (``"ambiguous"``; `matches` are their ids, in scene order)."""
+
+    text: str
+    status: Literal["no_match", "ambiguous"]
+    kind: Kind
+    matches: tuple[str, ...]
+    features: str
+    quantity: str | None = None
+
+
+def _sentence(
+    kind: Kind,
+    pivot: ObjectClass,
+    features: tuple[str, ...],
+    quantity: str | None,
+    rng: np.random.Generator,
+    heldout: bool,
+) -> str:
+    if kind == "cup":
+        template = _choice(rng, PICK_TEMPLATES)
+        classes = {"verb": PICK_VERBS, "noun": CUP_NOUNS, **_feature_classes(pivot, features)}
+        return _compose(template, "cup_phrase", classes, features, rng, heldout)
+    q = quantity if quantity in QUANTITIES else "all"
+    classes = {
+        "verb": POUR_VERBS,
+        "quantity": quantity_words(q),
+        "cup_noun": CUP_NOUNS,
+        "noun": BOWL_NOUNS,
+        **_feature_classes(pivot, features),
+    }
+    return _compose(_choice(rng, pour_templates(q)), "bowl_phrase", classes, features, rng, heldout)
+
+
+def _fits(obj: ObjectClass, pivot: ObjectClass, features: tuple[str, ...]) -> bool:
+    mine, theirs = obj.features(), pivot.features()
+    return all(mine[f] == theirs[f] for f in features)
+
+
+def describe_no_match(
+    objects: Sequence[ObjectClass],
+    kind: Kind,
+    rng: np.random.Generator,
+    quantity: str | None = None,
+    heldout: bool = False,
+) -> Unresolvable | None:
+    """An instruction for an object of `kind` that is not in the scene: a class absent from
+    `objects`, named by the smallest feature set that no present object of `kind` has
+    ("the green cup" beside a red and a blue cup). None when every class of `kind` is
+    present. `quantity` ("some"/"all") fills a pour sentence."""
+    _check_objects(objects)
+    present = {o.id for o in objects}
+    pool = [c for c in (CUP_CLASSES if kind == "cup" else BOWL_CLASSES) if c.id not in present]
+    if not pool:
+        return None
+    absent = _choice(rng, pool)
+    features = minimal_features([*objects, absent], absent.id, rng)
+    text = _sentence(kind, absent, features, quantity, rng, heldout)
+    q = quantity if kind == "bowl" else None
+    return Unresolvable(text, "no_match", kind, (), feature_set_name(features), q)
+
+
+def describe_ambiguous(
+    objects: Sequence[ObjectClass],
+    kind: Kind,
+    rng: np.random.Generator,
+    quantity: str | None = None,
+    heldout: bool = False,
+) -> Unresolvable | None:
+    """An instruction that fits two or more objects of `kind` in the scene: a feature set
+    (possibly empty) whose values two objects share ("the cup" with two cups, "the red
+    bowl" with two red bowls), drawn uniformly over all such (object, feature set) pairs.
+    None when no two objects of `kind` share any description."""
+    _check_objects(objects)
+    mine = [o for o in objects if o.kind == kind]
+    options: list[tuple[ObjectClass, tuple[str, ...]]] = []
+    for pivot in mine:
+        usable = [f for f in FEATURES if pivot.features()[f] is not None]
+        for n in range(len(usable) + 1):
+            for combo in combinations(usable, n):
+                if sum(_fits(o, pivot, combo) for o in mine) >= 2:
+                    options.append((pivot, combo))
+    if not options:
+        return None
+    pivot, features = _choice(rng, options)
+    text = _sentence(kind, pivot, features, quantity, rng, heldout)
+    matches = tuple(o.id for o in mine if _fits(o, pivot, features))
+    q = quantity if kind == "bowl" else None
+    return Unresolvable(text, "ambiguous", kind, matches, feature_set_name(features), q)
+
+
 # --- reachable descriptions ----------------------------------------------------------------
 
 

@@ -17,31 +17,44 @@ from langpolicy.errors import unknown
 class SynonymClass:
     """Interchangeable words (or short phrases) for one meaning.
 
-    `words` may appear in training sentences; `heldout` never does: it is kept for the
-    generalization split (sentences built with ``heldout=True``).
+    `words` may appear in training sentences; `heldout` (and `more_heldout`) never do: they
+    are kept for the generalization split (sentences built with ``heldout=True``).
     """
 
     name: str
     words: tuple[str, ...]
     heldout: str
+    more_heldout: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.words:
             raise ValueError(f"synonym class {self.name!r} has no training words")
-        if self.heldout in self.words:
-            raise ValueError(
-                f"held-out word {self.heldout!r} of {self.name!r} is also a training word"
-            )
+        for word in self.heldout_words:
+            if word in self.words:
+                raise ValueError(
+                    f"held-out word {word!r} of {self.name!r} is also a training word"
+                )
+
+    @property
+    def heldout_words(self) -> tuple[str, ...]:
+        """The held-out word followed by the further held-out words."""
+        return (self.heldout, *self.more_heldout)
 
     @property
     def all_words(self) -> tuple[str, ...]:
-        """Training words followed by the held-out word."""
-        return (*self.words, self.heldout)
+        """Training words followed by the held-out words."""
+        return (*self.words, *self.heldout_words)
 
     def choose(self, rng: np.random.Generator, heldout: bool = False) -> str:
-        """The held-out word if `heldout`, else a training word drawn uniformly with `rng`."""
+        """A held-out word if `heldout`, else a training word drawn uniformly with `rng`.
+
+        A class with one held-out word draws nothing for it, so the sentences of the
+        classes that have one stay as they were before `more_heldout` existed."""
         if heldout:
-            return self.heldout
+            if not self.more_heldout:
+                return self.heldout
+            options = self.heldout_words
+            return options[int(rng.integers(len(options)))]
         return self.words[int(rng.integers(len(self.words)))]
 
 
@@ -119,6 +132,7 @@ QUANTITY_WORDS: Final[Mapping[str, SynonymClass]] = MappingProxyType(
             "some",
             ("some", "a little", "a bit", "a little bit", "a portion", "a pinch"),
             "a dash",
+            ("a splash", "a fraction"),
         ),
         "all": SynonymClass(
             "all",
@@ -131,6 +145,7 @@ QUANTITY_WORDS: Final[Mapping[str, SynonymClass]] = MappingProxyType(
                 "every last grain",
             ),
             "all its contents",
+            ("the full amount", "the complete load"),
         ),
     }
 )
@@ -145,8 +160,8 @@ SYNONYM_CLASSES: Final[tuple[SynonymClass, ...]] = (
     *SHAPE_WORDS.values(),
     *QUANTITY_WORDS.values(),
 )
-HELDOUT_WORDS: Final[tuple[str, ...]] = tuple(c.heldout for c in SYNONYM_CLASSES)
-"""The one held-out word (or phrase) of every synonym class."""
+HELDOUT_WORDS: Final[tuple[str, ...]] = tuple(w for c in SYNONYM_CLASSES for w in c.heldout_words)
+"""The held-out words (or phrases) of every synonym class."""
 
 
 def feature_words(feature: str, value: str) -> SynonymClass:

@@ -1,0 +1,154 @@
+"""Grounding on the held-out split: test scenes, held-out words, the detector in the loop.
+
+For each test scene (seeds from 1,000,000) the first camera image goes through perception
+(the shipped detector by default), then each sentence through the grounder:
+- valid: the generator's pick and pour sentences for the seed's task (held-out words);
+  right when grounded "ok" to the task's object, refused when not "ok";
+- no-match: a description of a cup and of a bowl absent from the scene
+  (`describe_no_match`); detected when grounded "no_match";
+- ambiguous: a description that fits two or more cups / bowls (`describe_ambiguous`, where
+  the scene allows one); detected when grounded "ambiguous".
+`ground_ms` times perception (detector inference, the render excluded) + parsing +
+matching per sentence, on one thread.
+
+Prints a table, writes benchmarks/results/grounding_eval.json, ends with `name: value` lines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from langpolicy.evaluate.perception import make_perception
+from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, generated_descriptions
+from langpolicy.grounding.parser import load_grounder
+from langpolicy.grounding.resolve import ground, seen_from_slots
+from langpolicy.lang.describe import describe_ambiguous, describe_no_match
+from langpolicy.sim.env import TabletopEnv
+from langpolicy.sim.scene import sample_scene
+from langpolicy.sim.seeds import TEST_SEED_START, stream
+
+
+def _cases(scene: Any, heldout: bool) -> list[dict[str, Any]]:
+    classes = [o.cls for o in scene.objects]
+    pick, pour = generated_descriptions(scene, heldout)
+    cases = [
+        {"case": "valid", "subtask": "pick", "text": pick.text, "expect": scene.task.cup},
+        {"case": "valid", "subtask": "pour", "text": pour.text, "expect": scene.task.bowl,
+         "quantity": scene.task.quantity},
+    ]  # fmt: skip
+    rng = np.random.default_rng([scene.seed, 77])
+    for subtask, kind in (("pick", "cup"), ("pour", "bowl")):
+        q = scene.task.quantity if kind == "bowl" else None
+        for name, make in (("no_match", describe_no_match), ("ambiguous", describe_ambiguous)):
+            d = make(classes, kind, rng, q, heldout)
+            if d is not None:
+                cases.append(
+                    {"case": name, "subtask": subtask, "text": d.text, "matches": d.matches}
+                )
+    return cases
+
+
+def run(scenes: int, perception_name: str, heldout: bool, grounder_path: str | None) -> dict:
+    grounder = load_grounder(grounder_path)
+    env = TabletopEnv(render_mode=None)
+    rows: list[dict[str, Any]] = []
+    times: list[float] = []
+    for seed in range(TEST_SEED_START, TEST_SEED_START + scenes):
+        scene = sample_scene(seed)
+        env.reset(options={"scene": scene})
+        image = env.render()
+        perception = make_perception(perception_name, stream(seed, STREAM_EVAL_ORDER))
+        for case in _cases(scene, heldout):
+            t0 = time.perf_counter()
+            slots = perception.candidates(env, image, "")
+            seen = seen_from_slots(slots.ids, slots.features, slots.mask)
+            g = ground(grounder.parse(case["text"]), case["subtask"], seen)
+            times.append(time.perf_counter() - t0)
+            rows.append({**case, "seed": seed, "status": g.status, "target": g.target,
+                         "quantity_read": g.quantity, "message": g.message,
+                         "got_matches": list(g.matches)})  # fmt: skip
+    return summarize(rows, times)
+
+
+def _share(flags: list[bool]) -> float:
+    return float(np.mean(flags)) if flags else float("nan")
+
+
+def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
+    valid = [r for r in rows if r["case"] == "valid"]
+    pours = [r for r in valid if r["subtask"] == "pour"]
+    out: dict[str, Any] = {
+        "n": {c: sum(r["case"] == c for r in rows) for c in ("valid", "no_match", "ambiguous")},
+        "no_match_detected": _share([r["status"] == "no_match" for r in rows if r["case"] == "no_match"]),
+        "ambiguous_detected": _share([r["status"] == "ambiguous" for r in rows if r["case"] == "ambiguous"]),
+        "false_refusal": _share([r["status"] != "ok" for r in valid]),
+        "valid_right": _share([r["status"] == "ok" and r["target"] == r["expect"] for r in valid]),
+        "quantity_right": _share([r["quantity_read"] == r["quantity"] for r in pours]),
+        "ground_ms": 1000 * float(np.mean(times)),
+        "ground_ms_p99": 1000 * float(np.percentile(times, 99)),
+    }  # fmt: skip
+    for sub in ("pick", "pour"):
+        for case in ("no_match", "ambiguous"):
+            flags = [r["status"] == case for r in rows if r["case"] == case and r["subtask"] == sub]
+            out[f"{case}_detected_{sub}"] = _share(flags)
+        vs = [r for r in valid if r["subtask"] == sub]
+        out[f"false_refusal_{sub}"] = _share([r["status"] != "ok" for r in vs])
+    out["errors"] = [r for r in rows if not _right(r)][:200]
+    return out
+
+
+def _right(r: dict[str, Any]) -> bool:
+    if r["case"] == "valid":
+        return r["status"] == "ok" and r["target"] == r["expect"]
+    return r["status"] == r["case"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--scenes", type=int, default=200)
+    parser.add_argument("--perception", choices=("detector", "oracle"), default="detector")
+    parser.add_argument("--training-words", action="store_true", help="no held-out words")
+    parser.add_argument("--grounder", default=None, help="default: the shipped one")
+    parser.add_argument("--out", default="benchmarks/results/grounding_eval.json")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    result = run(args.scenes, args.perception, not args.training_words, args.grounder)
+    result["config"] = {**vars(args), "cpu": _cpu(), "torch_threads": 1,
+                        "wall_s": round(time.perf_counter() - t0, 1)}  # fmt: skip
+    keys = ("no_match_detected", "ambiguous_detected", "false_refusal", "valid_right",
+            "quantity_right", "ground_ms")  # fmt: skip
+    print(f"{'split':<10}{'n valid':>8}{'n no-match':>11}{'n ambig.':>9}")
+    n = result["n"]
+    print(f"{'held-out' if not args.training_words else 'training':<10}"
+          f"{n['valid']:>8}{n['no_match']:>11}{n['ambiguous']:>9}")  # fmt: skip
+    for sub in ("pick", "pour"):
+        print(f"  {sub}: no-match {result[f'no_match_detected_{sub}']:.3f}, ambiguous "
+              f"{result[f'ambiguous_detected_{sub}']:.3f}, false refusal "
+              f"{result[f'false_refusal_{sub}']:.3f}")  # fmt: skip
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    for k in keys:
+        print(f"{k}: {result[k]:.4f}" if k != "ground_ms" else f"{k}: {result[k]:.2f}")
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown"
+
+
+if __name__ == "__main__":
+    main()

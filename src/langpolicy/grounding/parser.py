@@ -1,0 +1,204 @@
+"""The slot parser: what a sentence says about its object and amount, read in context.
+
+MiniLM (frozen, all-MiniLM-L6-v2, first transformer layer: `ENCODER_LAYER`) gives each
+token a 384-d state that carries its context,
+so "small" in "a small amount" and in "the small bowl" differ, and an unseen synonym
+("maroon") lands near the words it resembles. Per slot k (`lang.slots.SLOTS`) the parser
+attends over the token states and classifies the pooled vector:
+
+    u_j     = tanh(A h_j + b)                   (H = 64)
+    alpha_k = softmax_j(q_k . u_j)              over the sentence's tokens
+    p_k     = softmax(W_k relu(V_k sum_j alpha_kj h_j))   over SLOT_VALUES[k]
+
+About 0.2 M parameters on top of the frozen encoder; trained on `lang.slots` references
+(`langpolicy grounder train`), shipped as `assets/grounder.safetensors`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+import torch
+from torch import nn
+
+from langpolicy.errors import CheckpointError, InvalidInputError
+from langpolicy.lang.encoders import MINILM_DIM, minilm_token_states
+from langpolicy.lang.slots import SLOT_VALUES, SLOTS
+from langpolicy.lang.tokenize import tokenize
+from langpolicy.weights import load_weights, read_meta, save_weights
+
+GROUNDER_VERSION: Final[int] = 1
+ENCODER_LAYER: Final[int] = 1
+"""Which MiniLM layer the parser reads. Over 600 references made only of held-out words
+(docs/grounding.md), a parser on layer 1 read the quantity right in 0.995 of them, one on
+layer 6 in 0.82; colours were poor from either (0.57 / 0.55), shapes better from layer 6
+(0.96 against 0.88)."""
+SHIPPED_GROUNDER: Final[Path] = (
+    Path(__file__).resolve().parent.parent / "assets" / "grounder.safetensors"
+)
+
+
+@dataclass(frozen=True)
+class SlotBelief:
+    """The parser's reading of one sentence: a distribution over each slot's values, and
+    the word each slot attended to most (for messages: "I see no *purple* cup")."""
+
+    text: str
+    probs: Mapping[str, Mapping[str, float]]
+    words: Mapping[str, str]
+
+    def value(self, slot: str) -> str:
+        """The most probable value of `slot`."""
+        p = self.probs[slot]
+        return max(p, key=lambda v: p[v])
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "slots": {k: self.value(k) for k in SLOTS},
+            "probs": {k: {v: round(p, 4) for v, p in d.items()} for k, d in self.probs.items()},
+        }
+
+
+class SlotParser(nn.Module):
+    """Token states (B, L, 384) and mask (B, L) -> per slot logits (B, n_k) and the
+    attention weights (B, K, L)."""
+
+    def __init__(self, hidden: int = 64) -> None:
+        super().__init__()
+        self.hidden = hidden
+        self.key = nn.Linear(MINILM_DIM, hidden)
+        self.query = nn.Parameter(torch.randn(len(SLOTS), hidden) * 0.1)
+        self.heads = nn.ModuleList(
+            nn.Sequential(nn.Linear(MINILM_DIM, hidden), nn.ReLU(), nn.Linear(hidden, len(v)))
+            for v in SLOT_VALUES.values()
+        )
+
+    def forward(
+        self, states: torch.Tensor, mask: torch.Tensor
+    ) -> tuple[list[torch.Tensor], torch.Tensor]:
+        if states.ndim != 3 or states.shape[-1] != MINILM_DIM or mask.shape != states.shape[:2]:
+            raise InvalidInputError(
+                f"states must be (B, L, {MINILM_DIM}) with mask (B, L), got "
+                f"{tuple(states.shape)} and {tuple(mask.shape)}"
+            )
+        u = torch.tanh(self.key(states))  # (B, L, H)
+        scores = torch.einsum("blh,kh->bkl", u, self.query)  # (B, K, L)
+        # a sentence with no token left would give NaN; parse() refuses those before here
+        scores = scores.masked_fill(~mask[:, None, :], -1e9)
+        alpha = torch.softmax(scores, dim=-1)
+        pooled = torch.einsum("bkl,bld->bkd", alpha, states)  # (B, K, 384)
+        logits = [head(pooled[:, k]) for k, head in enumerate(self.heads)]
+        return logits, alpha
+
+
+class Grounder:
+    """The parser with its encoder: sentences in, `SlotBelief`s out."""
+
+    def __init__(self, net: SlotParser, info: Mapping[str, Any] | None = None) -> None:
+        self.net = net.eval()
+        self.info = dict(info or {})
+
+    def parse(self, text: str) -> SlotBelief:
+        """Read one sentence. A sentence with no word the tokenizer keeps is refused."""
+        return self.parse_batch([text])[0]
+
+    def parse_batch(self, texts: Sequence[str]) -> list[SlotBelief]:
+        for text in texts:
+            check_sentence(text)
+        states, mask = minilm_token_states(texts, ENCODER_LAYER)
+        with torch.no_grad():
+            logits, alpha = self.net(torch.from_numpy(states), torch.from_numpy(mask))
+        probs = [torch.softmax(lg, dim=-1).numpy() for lg in logits]
+        tokens = _tokens(texts)
+        out = []
+        for i, text in enumerate(texts):
+            p = {
+                k: {v: float(probs[j][i, n]) for n, v in enumerate(SLOT_VALUES[k])}
+                for j, k in enumerate(SLOTS)
+            }
+            words = {k: _word_at(tokens[i], alpha[i, j].numpy()) for j, k in enumerate(SLOTS)}
+            out.append(SlotBelief(text, p, words))
+        return out
+
+
+def check_sentence(text: object) -> str:
+    """`text` if it holds a word the tokenizer keeps; else InvalidInputError."""
+    if not isinstance(text, str):
+        raise InvalidInputError(f"a sentence must be a str, got {type(text).__name__}")
+    if not tokenize(text, max_words=10**6):
+        shown = text if len(text) <= 60 else text[:57] + "..."
+        raise InvalidInputError(
+            f"the sentence {shown!r} holds no English word; say which object, e.g. "
+            "'pick up the red cup'"
+        )
+    return text
+
+
+def _tokens(texts: Sequence[str]) -> list[list[str]]:
+    from langpolicy.lang.encoders import _minilm
+
+    tokenizer, _ = _minilm()
+    enc = tokenizer(list(texts), padding=True, truncation=True, max_length=64)
+    return [tokenizer.convert_ids_to_tokens(ids) for ids in enc["input_ids"]]
+
+
+def _word_at(tokens: list[str], weights: np.ndarray) -> str:
+    """The whole word (word pieces joined) around the most attended token."""
+    j = int(np.argmax(weights[: len(tokens)]))
+    start = j
+    while start > 0 and tokens[start].startswith("##"):
+        start -= 1
+    end = j + 1
+    while end < len(tokens) and tokens[end].startswith("##"):
+        end += 1
+    return "".join(t.removeprefix("##") for t in tokens[start:end])
+
+
+def save_grounder(net: SlotParser, path: str | Path, info: Mapping[str, Any]) -> None:
+    """Write the parser's weights with a header that rebuilds it (atomic)."""
+    meta = {
+        "grounder_version": str(GROUNDER_VERSION),
+        "hidden": str(net.hidden),
+        "slots": json.dumps({k: list(v) for k, v in SLOT_VALUES.items()}),
+        "info": json.dumps(dict(info)),
+    }
+    save_weights(path, net, meta)
+
+
+_LOADED: dict[tuple[str, int], Grounder] = {}
+
+
+def load_grounder(path: str | Path | None = None) -> Grounder:
+    """The grounder at `path` (the shipped one when None); cached per file."""
+    p = Path(path) if path is not None else SHIPPED_GROUNDER
+    stat = p.stat() if p.is_file() else None
+    key = (str(p.resolve()), stat.st_mtime_ns if stat else 0)
+    if key in _LOADED:
+        return _LOADED[key]
+    meta = read_meta(p, "grounder")
+    if meta.get("grounder_version") != str(GROUNDER_VERSION):
+        what = (
+            " (it is a policy checkpoint)"
+            if "model_version" in meta
+            else " (it is a detector)"
+            if "detector_version" in meta
+            else ""
+        )
+        raise CheckpointError(
+            f"{p} holds grounder version {meta.get('grounder_version')!r}{what}; this "
+            f"langpolicy reads version {GROUNDER_VERSION}"
+        )
+    slots = json.loads(meta.get("slots", "{}"))
+    if slots != {k: list(v) for k, v in SLOT_VALUES.items()}:
+        raise CheckpointError(f"{p} was trained for other slot values: {slots}")
+    net = SlotParser(int(meta["hidden"]))
+    load_weights(net, p, "grounder")
+    grounder = Grounder(net, json.loads(meta.get("info", "{}")))
+    _LOADED.clear()
+    _LOADED[key] = grounder
+    return grounder

@@ -1,0 +1,247 @@
+"""Grounding: which of the seen objects a sentence fits, and what to say when not one.
+
+The parser (`grounding.parser`) reads the sentence into slot distributions; the fit of an
+object is the probability that every slot the sentence fills agrees with it:
+
+    fit(o) = P(kind in {kind(o), none}) * prod_f P(f in {f(o), none})   f = color, size, shape
+
+(a feature the object lacks, such as a cup's size, agrees with any tabletop value). An
+object fits when fit(o) >= FIT_THRESHOLD. Only objects the sub-task can act on compete: cups
+for a pick, bowls for a pour. None fits: "no_match"; several: "ambiguous"; one: "ok".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Final
+
+import numpy as np
+
+from langpolicy.errors import InvalidInputError, unknown
+from langpolicy.grounding.parser import SlotBelief
+from langpolicy.lang.describe import FEATURES, minimal_features
+from langpolicy.lang.slots import SUBTASKS
+from langpolicy.lang.templates import noun_phrase
+from langpolicy.sim.objects import OBJECT_CLASSES, ObjectClass
+
+FIT_THRESHOLD: Final[float] = 0.5
+"""An object fits the sentence when its fit probability reaches this."""
+KIND_OF: Final[dict[str, str]] = {"pick": "cup", "pour": "bowl"}
+"""The kind of object each sub-task acts on."""
+STATUSES: Final[tuple[str, ...]] = ("ok", "no_match", "ambiguous")
+
+
+@dataclass(frozen=True)
+class Seen:
+    """One object as perception reports it: its id (a scene id, or ``unmatched:<class>``
+    for a detection that matches no object) and the class perception gives it."""
+
+    id: str
+    cls: ObjectClass
+
+
+@dataclass(frozen=True)
+class Grounding:
+    """The answer for one sentence and one sub-task."""
+
+    text: str
+    subtask: str
+    status: str
+    target: str | None
+    matches: tuple[str, ...]
+    fits: dict[str, float]
+    quantity: str | None
+    message: str
+    instruction: str | None
+    """The sentence the policy reads: the target's minimal description in the generator's
+    training words, with the quantity ("pour some into the small red bowl"); None unless
+    `status` is "ok"."""
+    choices: tuple[tuple[str, str], ...] = ()
+    """(id, phrase) for a question: the fitting objects if ambiguous, else the objects of
+    the sub-task's kind on the table."""
+    belief: SlotBelief | None = field(default=None, compare=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def to_json(self, attention: dict[str, float] | None = None) -> dict[str, Any]:
+        return {
+            "status": self.status,
+            "target": self.target,
+            "matches": list(self.matches),
+            "attention": {k: round(v, 4) for k, v in (attention or {}).items()},
+            "quantity": self.quantity,
+            "message": self.message,
+            "subtask": self.subtask,
+            "text": self.text,
+            "instruction": self.instruction,
+            "fits": {k: round(v, 4) for k, v in self.fits.items()},
+            "choices": [{"id": i, "phrase": p} for i, p in self.choices],
+            "slots": self.belief.to_json()["slots"] if self.belief else None,
+        }
+
+
+def seen_from_slots(ids: Sequence[str], features: np.ndarray, mask: np.ndarray) -> list[Seen]:
+    """The objects in candidate slots: (6,) ids, (6, 5) features whose column 0 is the class
+    value (index / 22), (6,) mask."""
+    if features.ndim != 2 or features.shape[0] != len(ids) or mask.shape != (len(ids),):
+        raise InvalidInputError(
+            f"slots must be ids (K,), features (K, D), mask (K,); got {len(ids)}, "
+            f"{features.shape}, {mask.shape}"
+        )
+    n = len(OBJECT_CLASSES) - 1
+    return [
+        Seen(str(i), OBJECT_CLASSES[round(float(f[0]) * n)])
+        for i, f, m in zip(ids, features, mask, strict=True)
+        if m
+    ]
+
+
+def fit(belief: SlotBelief, cls: ObjectClass) -> float:
+    """The probability that every slot of `belief` agrees with an object of class `cls`."""
+    p = belief.probs
+    total = p["kind"][cls.kind] + p["kind"]["none"]
+    for f in FEATURES:
+        value = cls.features()[f]
+        if value is None:
+            total *= 1.0 - p[f].get("other", 0.0)
+        else:
+            total *= p[f][value] + p[f]["none"]
+    return float(total)
+
+
+def ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
+    """Resolve a parsed sentence against the seen objects for `subtask` ("pick"/"pour")."""
+    if subtask not in SUBTASKS:
+        raise unknown("sub-task", subtask, SUBTASKS)
+    kind = KIND_OF[subtask]
+    mine = [s for s in seen if s.cls.kind == kind]
+    fits = {s.id: fit(belief, s.cls) for s in mine}
+    matches = tuple(sorted((i for i, v in fits.items() if v >= FIT_THRESHOLD), key=lambda i: -fits[i]))
+    quantity = _quantity(belief) if subtask == "pour" else None
+    if len(matches) == 1:
+        target = next(s for s in mine if s.id == matches[0])
+        instruction = canonical_instruction(subtask, target, mine, quantity)
+        message = _ok_message(subtask, target, mine, quantity)
+        return Grounding(
+            belief.text, subtask, "ok", target.id, matches, fits, quantity, message,
+            instruction, (), belief,
+        )  # fmt: skip
+    if not matches:
+        choices = tuple((s.id, _phrase(s.cls, mine)) for s in mine)
+        message = _no_match_message(belief, subtask, mine)
+        return Grounding(
+            belief.text, subtask, "no_match", None, (), fits, quantity, message, None,
+            choices, belief,
+        )  # fmt: skip
+    fitting = [s for s in mine if s.id in matches]
+    choices = tuple((s.id, _phrase(s.cls, fitting, one=True)) for s in fitting)
+    message = _which_message(kind, [p for _, p in choices])
+    return Grounding(
+        belief.text, subtask, "ambiguous", None, matches, fits, quantity, message, None,
+        choices, belief,
+    )  # fmt: skip
+
+
+def _quantity(belief: SlotBelief) -> str:
+    p = belief.probs["quantity"]
+    return "some" if p["some"] > p["all"] else "all"
+
+
+# --- words for people -------------------------------------------------------------------------
+
+
+def _features_named(cls: ObjectClass, among: Sequence[Seen]) -> tuple[str, ...]:
+    """The features that tell `cls` apart from the other seen objects; all of them when two
+    seen objects have the same class (a double detection)."""
+    classes = [s.cls for s in among]
+    if classes.count(cls) != 1:
+        return tuple(f for f in FEATURES if cls.features()[f] is not None)
+    return minimal_features(classes, cls.id, np.random.default_rng(0))
+
+
+def _phrase(cls: ObjectClass, among: Sequence[Seen], one: bool = False) -> str:
+    """ "the small red bowl" (or "the small red one"), naming what tells it apart."""
+    feats = {f: str(cls.features()[f]) for f in _features_named(cls, among)}
+    return noun_phrase("adjective", "one" if one else cls.kind, **feats)
+
+
+def _full(cls: ObjectClass) -> str:
+    """ "a small round green bowl": every feature, for listing what is on the table."""
+    words = [w for w in (cls.size, cls.color, cls.shape) if w is not None]
+    return " ".join(["a", *words, cls.kind])
+
+
+def _listing(mine: Sequence[Seen], kind: str) -> str:
+    if not mine:
+        return f"I see no {kind} at all."
+    names = [_full(s.cls) for s in mine]
+    joined = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+    return f"On the table: {joined}."
+
+
+def _asked(belief: SlotBelief, kind: str) -> str:
+    """What the sentence asked for, in words: "purple cup", "small square bowl"."""
+    words = []
+    for slot in ("size", "color", "shape"):
+        value = belief.value(slot)
+        if value == "other":
+            words.append(belief.words[slot])
+        elif value != "none":
+            words.append(value)
+    noun = belief.value("kind")
+    if noun == "other":
+        noun = belief.words["kind"]
+    elif noun == "none":
+        noun = kind
+    return " ".join([*words, noun])
+
+
+def _no_match_message(belief: SlotBelief, subtask: str, mine: Sequence[Seen]) -> str:
+    kind = KIND_OF[subtask]
+    said = belief.value("kind")
+    if said not in (kind, "none"):
+        verb = "pick up" if subtask == "pick" else "pour into"
+        return f"I can only {verb} a {kind}, not a {_asked(belief, said)}. {_listing(mine, kind)}"
+    return f"I see no {_asked(belief, kind)}. {_listing(mine, kind)}"
+
+
+def _which_message(kind: str, phrases: Sequence[str]) -> str:
+    if len(phrases) == 2:
+        options = f"{phrases[0]} or {phrases[1]}"
+    else:
+        options = ", ".join(phrases[:-1]) + " or " + phrases[-1]
+    return f"Which {kind} do you mean, {options}?"
+
+
+def _ok_message(subtask: str, target: Seen, mine: Sequence[Seen], quantity: str | None) -> str:
+    phrase = _phrase(target.cls, mine)
+    if subtask == "pick":
+        return f"Picking up {phrase}."
+    amount = "some" if quantity == "some" else "everything"
+    return f"Pouring {amount} into {phrase}."
+
+
+def canonical_instruction(
+    subtask: str, target: Seen, mine: Sequence[Seen], quantity: str | None
+) -> str:
+    """The target's minimal description among the seen objects of its kind, in the
+    generator's training words: "grab the red cup", "pour some into the small bowl"."""
+    phrase = _phrase(target.cls, mine)
+    if subtask == "pick":
+        return f"grab {phrase}"
+    return f"pour {'some' if quantity == 'some' else 'everything'} into {phrase}"
+
+
+def choice_instruction(grounding: Grounding, choice: str, seen: Sequence[Seen]) -> str:
+    """The instruction for the object a person chose (its id) in answer to a question."""
+    mine = [s for s in seen if s.cls.kind == KIND_OF[grounding.subtask]]
+    for s in mine:
+        if s.id == choice:
+            return canonical_instruction(grounding.subtask, s, mine, grounding.quantity)
+    raise InvalidInputError(
+        f"{choice!r} is not one of the choices; valid: "
+        + ", ".join(repr(i) for i, _ in grounding.choices)
+    )

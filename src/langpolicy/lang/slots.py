@@ -1,0 +1,249 @@
+"""What a sentence says about its object and amount, as slots; a labelled corpus to learn them.
+
+A user's sentence constrains the object it refers to by up to four slots (kind, color,
+size, shape) and, for a pour, says how much (quantity). Every slot has the values the
+tabletop can show, plus "none" (the sentence does not say) and, for color and kind,
+"other" (it names something the tabletop never holds: a purple cup, a spoon). Matching
+the slots against the objects on the table is exact logic (`langpolicy.grounding`); only
+reading them from free words is learned, from the corpus `sample_reference` draws.
+
+The corpus uses the generator's sentence structures and synonym classes, and the words the
+policy's own generator must avoid because its bag-of-words reading would confuse them
+("a small amount" shares "small" with the size words, "part of it" shares "of it" with
+"all of it"). The parser reads words in context (MiniLM), so for it they are plain
+training words. Held-out words stay held out: ``heldout=False`` never uses one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Final, Literal
+
+import numpy as np
+
+from langpolicy.constants import BOWL_COLORS, CUP_COLORS
+from langpolicy.errors import unknown
+from langpolicy.lang.templates import PICK_TEMPLATES, Template, noun_phrase, pour_templates
+from langpolicy.lang.vocabulary import (
+    BOWL_NOUNS,
+    COLOR_WORDS,
+    CUP_NOUNS,
+    PICK_VERBS,
+    POUR_VERBS,
+    QUANTITY_WORDS,
+    SHAPE_WORDS,
+    SIZE_WORDS,
+    SynonymClass,
+)
+
+Subtask = Literal["pick", "pour"]
+SUBTASKS: Final[tuple[str, ...]] = ("pick", "pour")
+
+SLOT_VALUES: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
+    {
+        "kind": ("cup", "bowl", "other", "none"),
+        "color": (*dict.fromkeys((*CUP_COLORS, *BOWL_COLORS)), "other", "none"),
+        "size": ("large", "small", "none"),
+        "shape": ("round", "square", "none"),
+        "quantity": ("some", "all", "none"),
+    }
+)
+"""Slot -> its values; "none": the sentence does not say; "other": it names a value that no
+object of the tabletop has."""
+SLOTS: Final[tuple[str, ...]] = tuple(SLOT_VALUES)
+
+# --- words only the parser's corpus uses ----------------------------------------------------
+OTHER_COLORS: Final[SynonymClass] = SynonymClass(
+    "other color", ("black", "white", "grey", "gray", "brown", "orange"), "purple"
+)
+"""Basic colour terms (Berlin and Kay's eleven) that no tabletop object has."""
+OTHER_NOUNS: Final[SynonymClass] = SynonymClass(
+    "other object",
+    ("bottle", "spoon", "fork", "knife", "book", "phone", "banana", "apple", "block", "box"),
+    "sponge",
+)
+"""Things that are neither a cup nor a bowl."""
+ANY_NOUNS: Final[tuple[str, ...]] = ("one", "thing", "object", "item")
+"""Nouns that leave the kind open ("the red one")."""
+
+PARSER_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
+    {
+        "pick verb": ("pick up", "hold", "carry", "nab", "lift up"),
+        "pour verb": ("empty", "put", "tip out", "pour out"),
+        "cup": ("coffee cup", "drinking glass", "cups"),
+        "bowl": ("bin", "receptacle", "bowls"),
+        "red": ("reddish", "red colored", "bright red", "dark red", "tomato", "blood red"),
+        "green": ("greenish", "green colored", "dark green", "forest green", "mint", "grass green"),
+        "blue": ("bluish", "blue colored", "light blue", "sky blue", "dark blue", "royal blue"),
+        "yellow": ("yellowish", "gold", "yellow colored", "amber", "sunny", "banana yellow"),
+        "pink": ("pinkish", "hot pink", "pink colored", "light pink", "baby pink", "bubblegum"),
+        "large": ("largest", "biggest", "wide", "great big"),
+        "small": ("little", "smallest", "tiny little", "teeny"),
+        "round": ("circle shaped", "round shaped", "curved"),
+        "square": ("square shaped", "four sided", "cornered"),
+        "some": (
+            "part of it",
+            "some of it",
+            "some of the contents",
+            "a small amount",
+            "a little of it",
+            "a few",
+            "half",
+            "half of it",
+            "a small portion",
+            "a tiny bit",
+            "not all of it",
+            "a few of the balls",
+            "some of the beads",
+            "a bit of it",
+        ),
+        "all": (
+            "it all",
+            "the whole cup",
+            "the whole thing",
+            "every bit",
+            "all of the contents",
+            "the full cup",
+            "everything inside",
+            "the lot",
+            "all the balls",
+            "all of the beads",
+            "everything in it",
+        ),
+    }
+)
+"""Extra training words for the parser, by synonym-class or value name."""
+
+EXTRA_PICK: Final[tuple[Template, ...]] = tuple(
+    Template(t)
+    for t in (
+        "{cup_phrase} please",
+        "i want {cup_phrase}",
+        "hand me {cup_phrase}",
+        "{verb} {cup_phrase} for me",
+        "can you please {verb} {cup_phrase}",
+        "go and {verb} {cup_phrase}",
+        "find {cup_phrase} and {verb} it",
+        "{verb} {cup_phrase} off the table",
+        "could you {verb} {cup_phrase} for me please",
+    )
+)
+EXTRA_POUR: Final[tuple[Template, ...]] = tuple(
+    Template(t, ("some", "all"))
+    for t in (
+        "put {quantity} in {bowl_phrase}",
+        "{bowl_phrase} gets {quantity}",
+        "{verb} {quantity} over {bowl_phrase}",
+        "now {verb} {quantity} in {bowl_phrase} please",
+        "i want {quantity} in {bowl_phrase}",
+    )
+)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A sentence and the slot values it states (a labelled example for the parser)."""
+
+    text: str
+    subtask: str
+    labels: Mapping[str, str]
+
+
+def _draw(rng: np.random.Generator, options: tuple[str, ...]) -> str:
+    return options[int(rng.integers(len(options)))]
+
+
+def _words(cls: SynonymClass, extra: tuple[str, ...], heldout: bool) -> tuple[str, ...]:
+    return cls.heldout_words if heldout else (*cls.words, *extra)
+
+
+def _value_words(feature: str, value: str, heldout: bool) -> tuple[str, ...]:
+    if value == "other":
+        return _words(OTHER_COLORS, (), heldout)
+    table = {"color": COLOR_WORDS, "size": SIZE_WORDS, "shape": SHAPE_WORDS}[feature]
+    return _words(table[value], PARSER_WORDS.get(value, ()), heldout)
+
+
+def _noun_words(kind: str, heldout: bool) -> tuple[str, ...]:
+    if kind == "none":
+        return ANY_NOUNS
+    if kind == "other":
+        return _words(OTHER_NOUNS, (), heldout)
+    cls = CUP_NOUNS if kind == "cup" else BOWL_NOUNS
+    return _words(cls, PARSER_WORDS[kind], heldout)
+
+
+def _choose_kind(rng: np.random.Generator, subtask: str) -> str:
+    own, other = ("cup", "bowl") if subtask == "pick" else ("bowl", "cup")
+    r = rng.random()
+    return own if r < 0.72 else "none" if r < 0.86 else other if r < 0.93 else "other"
+
+
+def sample_reference(
+    rng: np.random.Generator, subtask: Subtask, heldout: bool = False
+) -> Reference:
+    """One labelled sentence for `subtask`, every draw from `rng`.
+
+    The slots are drawn first (kind, each feature present or not, its value, the quantity),
+    then words for them; ``heldout=True`` draws the held-out word of every slot that has
+    one (at least one per sentence, unless every slot is "none")."""
+    if subtask not in SUBTASKS:
+        raise unknown("sub-task", subtask, SUBTASKS)
+    kind = _choose_kind(rng, subtask)
+    labels = {"kind": kind, "color": "none", "size": "none", "shape": "none"}
+    p_feature = 0.5 if kind != "cup" else 0.25
+    colors = SLOT_VALUES["color"][:-2]
+    if kind == "cup" or rng.random() < 0.7:
+        if rng.random() < (0.8 if kind == "cup" else 0.55):
+            labels["color"] = "other" if rng.random() < 0.12 else _draw(rng, colors)
+    for feature in ("size", "shape"):
+        if rng.random() < p_feature:
+            labels[feature] = _draw(rng, SLOT_VALUES[feature][:-1])
+    if subtask == "pour":
+        labels["quantity"] = _draw(rng, ("some", "all"))
+    else:
+        labels["quantity"] = "none"
+    feats = {
+        f: _draw(rng, _value_words(f, labels[f], heldout and labels[f] != "none"))
+        for f in ("color", "size", "shape")
+        if labels[f] != "none"
+    }
+    use_held = heldout and kind in ("cup", "bowl", "other")
+    noun = _draw(rng, _noun_words(kind, use_held))
+    pronoun = kind == "none" and not feats and rng.random() < 0.5
+    pattern = "adjective" if not feats or rng.random() < 0.7 else "relative"
+    phrase = "it" if pronoun else noun_phrase(pattern, noun, **feats)
+    if subtask == "pick":
+        template = _draw_template(rng, (*PICK_TEMPLATES, *EXTRA_PICK))
+        fills = {"verb": _draw(rng, _words(PICK_VERBS, PARSER_WORDS["pick verb"], heldout))}
+        fills["cup_phrase"] = phrase
+    else:
+        q = labels["quantity"]
+        template = _draw_template(rng, (*pour_templates(q), *EXTRA_POUR))
+        fills = {
+            "verb": _draw(rng, _words(POUR_VERBS, PARSER_WORDS["pour verb"], heldout)),
+            "quantity": _draw(rng, _words(QUANTITY_WORDS[q], PARSER_WORDS[q], heldout)),
+            "cup_noun": _draw(rng, _words(CUP_NOUNS, (), heldout)),
+            "bowl_phrase": phrase,
+        }
+    text = template.render(fills)
+    return Reference(_surface(rng, text), subtask, MappingProxyType(labels))
+
+
+def _draw_template(rng: np.random.Generator, templates: tuple[Template, ...]) -> Template:
+    return templates[int(rng.integers(len(templates)))]
+
+
+def _surface(rng: np.random.Generator, text: str) -> str:
+    """How people type: a capital first letter, a full stop or an exclamation mark."""
+    r = rng.random()
+    if r < 0.3:
+        text = text[0].upper() + text[1:]
+    end = rng.random()
+    if end < 0.25:
+        text += "."
+    elif end < 0.32:
+        text += "!"
+    return text

@@ -1,0 +1,143 @@
+"""Grounding logic on hand-written slot beliefs: fits computed by hand, the three statuses
+on both sides of the threshold, the words a person reads, the instruction the policy reads."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from langpolicy.errors import InvalidInputError
+from langpolicy.grounding.parser import SlotBelief
+from langpolicy.grounding.resolve import (
+    FIT_THRESHOLD,
+    Seen,
+    choice_instruction,
+    fit,
+    ground,
+    seen_from_slots,
+)
+from langpolicy.lang.slots import SLOT_VALUES
+from langpolicy.sim.objects import object_class
+
+
+def belief(text: str = "", **given: dict[str, float] | str) -> SlotBelief:
+    """A belief with every slot "none" unless given: a value name (p = 1) or a dict."""
+    probs = {}
+    for slot, values in SLOT_VALUES.items():
+        g = given.get(slot, "none")
+        d = {v: 0.0 for v in values}
+        if isinstance(g, str):
+            d[g] = 1.0
+        else:
+            d.update(g)
+        probs[slot] = d
+    words = {k: "purple" if k == "color" else "spoon" for k in SLOT_VALUES}
+    return SlotBelief(text, probs, words)
+
+
+def seen(*ids: str) -> list[Seen]:
+    return [Seen(i, object_class(i)) for i in ids]
+
+
+TWO_CUPS = seen("cup-red", "cup-blue", "bowl-small-round-red", "bowl-large-square-green")
+
+
+def test_fit_multiplies_the_agreement_of_every_slot() -> None:
+    b = belief(kind={"cup": 0.7, "none": 0.2, "bowl": 0.1}, color={"red": 0.6, "none": 0.1, "blue": 0.3})
+    # kind: 0.7 + 0.2 = 0.9; color: 0.6 + 0.1 = 0.7; size and shape "none": 1
+    assert fit(b, object_class("cup-red")) == pytest.approx(0.63)
+    assert fit(b, object_class("cup-blue")) == pytest.approx(0.9 * 0.4)
+    # a bowl: kind 0.1 + 0.2
+    assert fit(b, object_class("bowl-small-round-red")) == pytest.approx(0.3 * 0.7)
+
+
+def test_a_feature_the_object_lacks_agrees_unless_the_sentence_names_another_world() -> None:
+    b = belief(kind="cup", size="small")  # cups have no size
+    assert fit(b, object_class("cup-green")) == pytest.approx(1.0)
+
+
+def test_one_fitting_cup_is_ok_with_the_instruction_the_policy_reads() -> None:
+    g = ground(belief("grab the red mug", kind="cup", color="red"), "pick", TWO_CUPS)
+    assert (g.status, g.target, g.matches) == ("ok", "cup-red", ("cup-red",))
+    assert g.instruction == "grab the red cup"
+    assert g.message == "Picking up the red cup."
+    assert g.quantity is None
+
+
+def test_a_colour_that_no_cup_has_is_no_match_and_lists_the_cups() -> None:
+    g = ground(belief(kind="cup", color="green"), "pick", TWO_CUPS)
+    assert (g.status, g.target, g.matches, g.instruction) == ("no_match", None, (), None)
+    assert g.message == "I see no green cup. On the table: a red cup and a blue cup."
+    assert [c for c, _ in g.choices] == ["cup-red", "cup-blue"]
+
+
+def test_a_colour_of_no_tabletop_object_is_named_by_the_word_used() -> None:
+    g = ground(belief(kind="cup", color="other"), "pick", TWO_CUPS)
+    assert g.status == "no_match"
+    assert g.message.startswith("I see no purple cup.")
+
+
+def test_two_fitting_cups_are_ambiguous_and_the_question_tells_them_apart() -> None:
+    g = ground(belief(kind="cup"), "pick", TWO_CUPS)
+    assert g.status == "ambiguous" and set(g.matches) == {"cup-red", "cup-blue"}
+    assert g.message in (
+        "Which cup do you mean, the red one or the blue one?",
+        "Which cup do you mean, the blue one or the red one?",
+    )
+    assert g.target is None and g.instruction is None
+
+
+def test_the_threshold_on_both_sides_of_its_edge() -> None:
+    assert FIT_THRESHOLD == 0.5
+    at = belief(kind="cup", color={"red": 0.5, "blue": 0.5})  # both cups fit at exactly 0.5
+    assert ground(at, "pick", TWO_CUPS).status == "ambiguous"
+    below = belief(kind="cup", color={"red": 0.51, "blue": 0.49})
+    g = ground(below, "pick", TWO_CUPS)
+    assert (g.status, g.target) == ("ok", "cup-red")
+    neither = belief(kind="cup", color={"red": 0.49, "blue": 0.49, "green": 0.02})
+    assert ground(neither, "pick", TWO_CUPS).status == "no_match"
+
+
+def test_a_pour_reads_the_quantity_and_names_the_bowl_by_what_tells_it_apart() -> None:
+    b = belief(kind="bowl", size="small", quantity={"some": 0.8, "all": 0.2})
+    g = ground(b, "pour", TWO_CUPS)
+    assert (g.status, g.target, g.quantity) == ("ok", "bowl-small-round-red", "some")
+    # the two bowls differ in size, colour and shape: one feature tells them apart
+    assert g.instruction in (
+        "pour some into the small bowl",
+        "pour some into the red bowl",
+        "pour some into the round bowl",
+    )
+    everything = ground(belief(kind="bowl", color="green", quantity="all"), "pour", TWO_CUPS)
+    assert everything.instruction is not None
+    assert everything.instruction.startswith("pour everything into the ")
+
+
+def test_the_wrong_kind_for_the_subtask_says_what_the_robot_can_do() -> None:
+    g = ground(belief(kind="bowl", color="red"), "pick", TWO_CUPS)
+    assert g.status == "no_match"
+    assert g.message.startswith("I can only pick up a cup, not a red bowl.")
+    h = ground(belief(kind="cup", color="red"), "pour", TWO_CUPS)
+    assert h.status == "no_match" and h.message.startswith("I can only pour into a bowl")
+
+
+def test_a_chosen_answer_gives_that_objects_instruction() -> None:
+    g = ground(belief(kind="cup"), "pick", TWO_CUPS)
+    assert choice_instruction(g, "cup-blue", TWO_CUPS) == "grab the blue cup"
+    with pytest.raises(InvalidInputError, match="not one of the choices"):
+        choice_instruction(g, "cup-green", TWO_CUPS)
+
+
+def test_seen_objects_come_from_the_candidate_slots_class_values() -> None:
+    features = np.zeros((6, 5), dtype=np.float32)
+    features[0, 0] = object_class("cup-blue").index / 22
+    features[1, 0] = object_class("bowl-large-round-pink").index / 22
+    mask = np.array([True, True, False, False, False, False])
+    ids = ("cup-blue", "unmatched:bowl-large-round-pink", "", "", "", "")
+    got = seen_from_slots(ids, features, mask)
+    assert [(s.id, s.cls.id) for s in got] == [
+        ("cup-blue", "cup-blue"),
+        ("unmatched:bowl-large-round-pink", "bowl-large-round-pink"),
+    ]
+    with pytest.raises(InvalidInputError):
+        seen_from_slots(ids[:3], features, mask)

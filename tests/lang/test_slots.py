@@ -1,0 +1,59 @@
+"""The parser's labelled corpus: labels are valid slot values, training draws never use a
+held-out word, held-out draws do, and the labels agree with the words in the sentence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from langpolicy.errors import InvalidInputError
+from langpolicy.lang.slots import OTHER_COLORS, PARSER_WORDS, SLOT_VALUES, sample_reference
+from langpolicy.lang.vocabulary import COLOR_WORDS, HELDOUT_WORDS
+
+
+def _has(text: str, phrase: str) -> bool:
+    return f" {phrase} " in f" {text.lower().rstrip('.!')} "
+
+
+def test_labels_are_slot_values_and_pick_sentences_say_no_quantity() -> None:
+    rng = np.random.default_rng(0)
+    for i in range(400):
+        ref = sample_reference(rng, "pick" if i % 2 else "pour")
+        for slot, value in ref.labels.items():
+            assert value in SLOT_VALUES[slot]
+        assert (ref.labels["quantity"] == "none") == (ref.subtask == "pick")
+
+
+def test_training_references_use_no_heldout_word() -> None:
+    rng = np.random.default_rng(1)
+    held = [w for w in HELDOUT_WORDS if " " not in w] + [OTHER_COLORS.heldout]
+    for i in range(1500):
+        ref = sample_reference(rng, "pick" if i % 2 else "pour")
+        assert not any(_has(ref.text, w) for w in held), ref.text
+
+
+def test_heldout_references_use_heldout_words() -> None:
+    rng = np.random.default_rng(2)
+    refs = [sample_reference(rng, "pour", heldout=True) for _ in range(300)]
+    held = HELDOUT_WORDS + (OTHER_COLORS.heldout,)
+    assert sum(any(_has(r.text, w) for w in held) for r in refs) >= 0.95 * len(refs)
+
+
+def test_a_labelled_colour_is_named_by_one_of_its_words() -> None:
+    rng = np.random.default_rng(3)
+    for i in range(600):
+        ref = sample_reference(rng, "pick" if i % 2 else "pour", heldout=i % 3 == 0)
+        color = ref.labels["color"]
+        if color in COLOR_WORDS:
+            words = (*COLOR_WORDS[color].all_words, *PARSER_WORDS[color])
+            assert any(_has(ref.text, w) for w in words), (color, ref.text)
+        elif color == "other":
+            assert any(_has(ref.text, w) for w in OTHER_COLORS.all_words), ref.text
+        else:
+            every = [w for c in COLOR_WORDS.values() for w in c.all_words]
+            assert not any(_has(ref.text, w) for w in every), ref.text
+
+
+def test_an_unknown_subtask_is_refused() -> None:
+    with pytest.raises(InvalidInputError, match="valid: 'pick', 'pour'"):
+        sample_reference(np.random.default_rng(0), "push")  # type: ignore[arg-type]
