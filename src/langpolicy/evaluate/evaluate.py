@@ -87,6 +87,16 @@ class _Evaluator:
             lighting="heldout" if settings.illumination else None,
             push=Push() if settings.push else None,
         )
+        self._check_grounder()
+
+    def _check_grounder(self) -> None:
+        """Load the grounder the runner will use (if any) now, so a missing or damaged one
+        is one error before any episode or worker starts."""
+        if getattr(self.cfg, "grounding", "off") == "off":
+            return
+        from langpolicy.grounding.parser import load_grounder
+
+        load_grounder()
 
     def run(self, item: EpisodeItem) -> dict[str, Any]:
         from langpolicy.evaluate.perception import make_perception
