@@ -203,7 +203,7 @@ def test_quantity_rule_on_both_sides_of_each_edge(
 
 
 def test_an_unknown_quantity_is_refused() -> None:
-    with pytest.raises(InvalidInputError, match="quantity"):
+    with pytest.raises(InvalidInputError, match=r"quantity.*'half'"):
         quantity_matches("half", 0.5)
 
 
@@ -242,19 +242,69 @@ def test_resample_interpolates_linearly_and_repeats_a_single_state() -> None:
     assert out[:, 0].tolist() == [0.0, 0.25, 0.5, 0.75, 1.0]
     assert out[:, 1].tolist() == [10.0, 12.5, 15.0, 17.5, 20.0]
     assert resample([[3.0, 4.0]], 3).tolist() == [[3.0, 4.0]] * 3
-    with pytest.raises(InvalidInputError):
+    one_joint = resample([[0], [2]], 3)  # integers in, floats out; one column
+    assert one_joint.dtype == np.float64 and one_joint.tolist() == [[0.0], [1.0], [2.0]]
+    assert resample([[1], [2]], 3).dtype == np.float64
+    assert resample([[1, 2]], 2).dtype == np.float64
+    with pytest.raises(InvalidInputError, match=r"shape \(T >= 1, D\), got \(0, 2\)"):
         resample(np.zeros((0, 2)))
     with pytest.raises(InvalidInputError):
         resample(np.zeros(4))
 
 
 def test_counts_of_blowups_and_timeouts_and_the_echoed_rule() -> None:
-    eps = [episode(False, False, status=s) for s in ("ok", "timeout", "timeout", "blowup")]
-    m = summarize(eps)
-    assert (m["n"], m["n_blowup"], m["n_timeout"]) == (4, 1, 2)
+    statuses = ("ok", "timeout", "timeout", "timeout", "blowup")
+    m = summarize([episode(False, False, status=s) for s in statuses])
+    assert (m["n"], m["n_blowup"], m["n_timeout"]) == (5, 1, 3)
     assert m["success_constants"] == {
         "pick_min_lift_m": 0.05,
         "pick_hold_s": 1.0,
         "pour_min_left_fraction": 0.10,
         "pour_min_in_target_fraction": 0.5,
     }
+
+
+def test_mae_of_single_state_trajectories() -> None:
+    a, b = np.zeros((1, 7)), np.full((1, 7), 0.5)
+    assert joint_mae(a, b) == pytest.approx(0.5)
+    assert joint_mae(np.zeros((0, 7)), b) is None
+
+
+def test_no_episodes_give_zero_rates_and_no_means() -> None:
+    m = summarize([])
+    assert m["n"] == 0 and m["pick"] == {"rate": 0.0, "ci95": [0.0, 1.0], "n": 0}
+    assert m["dtc"] == {"pick": 0.0, "pour": 0.0}
+    assert m["attention_accuracy"] == {"pick": 0.0, "pour": 0.0}
+    assert m["mae"]["pick"] is None and m["pin"] == {"mean": None, "n": 0}
+
+
+def test_refusals_are_counted_by_the_first_sentences_reason() -> None:
+    def refusal(pick: str | None, pour: str | None) -> dict[str, Any]:
+        e = episode(False, False, grasp=None, poured_into=None, status="refused")
+        e.update(pick_grounding=pick, pour_grounding=pour)
+        return e
+
+    eps = [
+        refusal("no_match", None),
+        refusal("ambiguous", "no_match"),  # the pick sentence's reason
+        refusal(None, "ambiguous"),
+        refusal("ok", "ambiguous"),
+        refusal(None, None),  # refused, reason not recorded: in n only
+        episode(True, True),  # not refused, whatever its grounding said
+    ]
+    eps[-1]["pick_grounding"] = "no_match"
+    assert summarize(eps)["refused"] == {"no_match": 1, "ambiguous": 3, "n": 5}
+    assert summarize([episode(True, True)])["refused"] == {"no_match": 0, "ambiguous": 0, "n": 0}
+
+
+def test_quantity_obeyed_counts_landed_pours_of_each_quantity() -> None:
+    some_ok = episode(True, True, in_cup=15, quantity="some")  # 9/24 = 0.375
+    some_too_much = episode(True, True, in_cup=0, quantity="some")  # 1.0
+    some_missed = episode(True, False, in_cup=15, quantity="some")  # not a landed pour
+    all_ok = episode(True, True, in_cup=0, quantity="all")
+    all_short = episode(True, True, in_cup=12, quantity="all")  # 0.5
+    out = summarize([some_ok, some_too_much, some_missed, all_ok, all_short, all_ok])
+    assert out["quantity_obeyed"]["some"]["rate"] == 0.5
+    assert out["quantity_obeyed"]["some"]["n"] == 2
+    assert out["quantity_obeyed"]["all"]["rate"] == pytest.approx(2 / 3)
+    assert out["quantity_obeyed"]["all"]["n"] == 3
