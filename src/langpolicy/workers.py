@@ -60,11 +60,12 @@ def _worker_main(
         results.put(("init_error", pid, None, _describe(err)))
         return
     while True:
+        if os.getppid() != parent:  # the parent died: do not linger as an orphan
+            results.cancel_join_thread()  # nobody reads what is queued: exit at once
+            return
         try:
             msg = tasks.get(timeout=POLL_S)
         except queue.Empty:
-            if os.getppid() != parent:  # the parent died: do not linger as an orphan
-                return
             continue
         if msg is None:
             return
