@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import hashlib
+import io
 import json
 import os
 from collections.abc import Sequence
@@ -19,7 +20,7 @@ from langpolicy.policy.ensemble import EnsemblePolicy
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.model import MODEL_VERSION
 from langpolicy.policy.variants import build_policy
-from langpolicy.weights import load_state, load_weights, read_meta, save_weights
+from langpolicy.weights import load_state, load_weights, read_meta
 
 __all__ = [
     "CheckpointError",
@@ -40,6 +41,10 @@ def save_policy(
 ) -> None:
     """Write `path` (.safetensors) atomically; the header carries everything to rebuild
     (an ensemble's: each member's config and vocabulary, under "ensemble")."""
+    _write_file(Path(path), _weights_bytes(policy, _policy_meta(policy, extra)))
+
+
+def _policy_meta(policy: PolicyModule, extra: dict[str, Any] | None) -> dict[str, str]:
     meta = {"model_version": str(MODEL_VERSION), "extra": json.dumps(extra or {})}
     if isinstance(policy, EnsemblePolicy):
         members = policy.policies()
@@ -51,14 +56,36 @@ def save_policy(
     else:
         meta.update(_member_header(policy))
         meta["sentence_bank"] = json.dumps(list(policy.bank.sentences))
-    p = Path(path)
+    return meta
+
+
+def _weights_bytes(policy: PolicyModule, meta: dict[str, str]) -> bytes:
+    """The .safetensors file of `policy` with header `meta`, built in memory."""
+    from safetensors.torch import save
+
+    tensors = {k: v.detach().contiguous() for k, v in policy.state_dict().items()}
+    return save(tensors, metadata=meta)
+
+
+def _write_file(p: Path, data: bytes) -> None:
+    """`data` to `p` atomically (temporary file, fsync, rename); a failed write (ENOSPC,
+    EFBIG, EIO) is a CheckpointError naming the file, which is left as it was."""
+    tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
     try:
-        save_weights(p, policy, meta)
-    except Exception as err:  # OSError, or safetensors' own error for a failed write
-        p.with_name(p.name + ".tmp").unlink(missing_ok=True)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
         raise CheckpointError(
             f"writing {p} failed ({_why(err)}); the file there is unchanged"
         ) from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _why(err: BaseException) -> str:
@@ -108,33 +135,27 @@ def save_training_checkpoint(
     d = Path(directory)
     tag = f".tmp-{os.getpid()}"
     tmp_w, tmp_s, tmp_h = (d / f".{n}{tag}" for n in (WEIGHTS_NAME, STATE_NAME, HISTORY_NAME))
+    weights = _weights_bytes(policy, _policy_meta(policy, extra))
+    buf = io.BytesIO()
+    torch.save({**state, PAIR_KEY: hashlib.sha256(weights).hexdigest()}, buf)
+    blobs = ((tmp_w, weights), (tmp_s, buf.getvalue()), (tmp_h, json.dumps(history).encode()))
     try:
-        try:
-            save_policy(policy, tmp_w, extra)
-            _fsync(tmp_w)
-            state = {**state, PAIR_KEY: _sha256(tmp_w)}
-            torch.save(state, tmp_s)
-            _fsync(tmp_s)
-            with open(tmp_h, "w") as fh:
-                fh.write(json.dumps(history))
+        for tmp, data in blobs:
+            with open(tmp, "wb") as fh:
+                fh.write(data)
                 fh.flush()
                 os.fsync(fh.fileno())
-        except CheckpointError as err:
-            raise CheckpointError(
-                f"writing the checkpoint in {d} failed: {err}; the previous checkpoint is intact"
-            ) from None
-        except Exception as err:
+    except BaseException as err:
+        for tmp, _ in blobs:
+            tmp.unlink(missing_ok=True)
+        if isinstance(err, OSError):
             raise CheckpointError(
                 f"writing the checkpoint in {d} failed ({_why(err)}); the previous checkpoint "
                 "is intact"
             ) from None
-    except BaseException:
-        for tmp in (tmp_w, tmp_s, tmp_h):
-            tmp.unlink(missing_ok=True)
         raise
-    os.replace(tmp_w, d / WEIGHTS_NAME)
-    os.replace(tmp_s, d / STATE_NAME)
-    os.replace(tmp_h, d / HISTORY_NAME)
+    for tmp, name in ((tmp_w, WEIGHTS_NAME), (tmp_s, STATE_NAME), (tmp_h, HISTORY_NAME)):
+        os.replace(tmp, d / name)  # renames write no data: a full disk does not stop them
     fd = os.open(d, os.O_RDONLY)
     try:
         os.fsync(fd)
