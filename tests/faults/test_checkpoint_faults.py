@@ -58,7 +58,7 @@ def test_a_full_disk_while_the_pair_is_written_keeps_the_previous_pair(tmp_path:
     error = json.loads(res.stdout.strip().splitlines()[-1])["error"]
     assert "File too large" in error and "previous checkpoint is intact" in error
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
-    policy, state = load_training_checkpoint(out)  # the step-5 pair, whole
+    _, state = load_training_checkpoint(out)  # the step-5 pair, whole
     assert int(state["step"]) == 5 and extra_info(out / "last.safetensors")["step"] == 5
     # resuming it gives the weights of an uninterrupted run
     again = Trainer(tiny(10), samples(6), None, out, log=lambda _: None, progress=False)
@@ -88,5 +88,5 @@ def test_a_bit_flip_in_the_weights_is_refused(tmp_path: Path) -> None:
     data = bytearray(path.read_bytes())
     data[-5] ^= 0x10  # in the last tensor's bytes: the header still reads
     path.write_bytes(bytes(data))
-    with pytest.raises(CheckpointError, match="other weights than last.safetensors holds"):
+    with pytest.raises(CheckpointError, match=r"other weights than last\.safetensors holds"):
         Trainer(tiny(5), samples(6), None, tmp_path, log=lambda _: None).resume()
