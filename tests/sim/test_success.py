@@ -268,3 +268,108 @@ def test_tool_distance_of_an_object_placed_at_a_known_offset() -> None:
     mujoco.mj_forward(w.model, w.data)
     assert tool_distances(w)[CUP] == pytest.approx(0.07, abs=1e-9)
     assert np.allclose(w.tool_position, tool)  # moving the cup left the arm alone
+
+
+def _cup_point(w: World, local: tuple[float, float, float]) -> tuple[float, float, float]:
+    """A point given in the cup's own frame (origin at its base centre), in world coordinates."""
+    p = w.object_position(CUP) + w.object_rotation(CUP) @ np.asarray(local)
+    return (float(p[0]), float(p[1]), float(p[2]))
+
+
+@pytest.mark.parametrize(
+    ("local", "in_cup"),
+    [
+        # the interior: radius 0.030 + 2 mm of slack, height -5 mm .. 0.100 + 5 mm
+        ((0.031, 0.0, 0.05), True),
+        ((0.0, 0.031, 0.05), True),
+        ((0.033, 0.0, 0.05), False),
+        ((0.0, -0.033, 0.05), False),
+        ((0.0, 0.0, -0.004), True),
+        ((0.0, 0.0, -0.006), False),
+        ((0.0, 0.0, 0.104), True),
+        ((0.0, 0.0, 0.106), False),
+        ((0.05, 0.0, 0.05), False),
+    ],
+)
+def test_the_cup_interior_edges(local: tuple[float, float, float], in_cup: bool) -> None:
+    w = _world()
+    _teleport(w, 0, _cup_point(w, local))
+    mujoco.mj_forward(w.model, w.data)
+    counts = count_particles(w, CUP)
+    assert counts.in_cup == 23 + in_cup
+    assert counts.elsewhere == (not in_cup)
+
+
+@pytest.mark.parametrize(
+    ("local_xy", "z", "in_bowl"),
+    [
+        # large round bowl: interior radius 0.095 - 0.006 = 0.089; 0.055 + 0.01 high; z > -0.02
+        ((0.088, 0.0), 0.02, True),
+        ((0.0, -0.088), 0.02, True),
+        ((0.090, 0.0), 0.02, False),
+        ((0.0, 0.0), 0.064, True),
+        ((0.0, 0.0), 0.066, False),
+        ((0.0, 0.0), -0.019, True),
+        ((0.0, 0.0), -0.021, False),
+    ],
+)
+def test_the_round_bowl_interior_edges(
+    local_xy: tuple[float, float], z: float, in_bowl: bool
+) -> None:
+    w = _world()
+    _teleport(w, 0, _bowl_point(w, ROUND, local_xy, z))
+    mujoco.mj_forward(w.model, w.data)
+    assert count_particles(w, CUP).in_bowl[ROUND] == int(in_bowl)
+
+
+@pytest.mark.parametrize(
+    ("local_xy", "in_bowl"),
+    [
+        # small square bowl: half-extent 0.068, interior 0.068 - 0.006 = 0.062 in its frame
+        ((0.061, 0.061), True),
+        ((0.063, 0.0), False),
+        ((0.0, -0.063), False),
+        ((-0.061, 0.0), True),
+    ],
+)
+def test_the_square_bowl_interior_edges(local_xy: tuple[float, float], in_bowl: bool) -> None:
+    w = _world()
+    _teleport(w, 0, _bowl_point(w, SQUARE, local_xy, 0.02))
+    mujoco.mj_forward(w.model, w.data)
+    assert count_particles(w, CUP).in_bowl[SQUARE] == int(in_bowl)
+
+
+def test_counts_as_a_dict() -> None:
+    counts = ParticleCounts(total=24, in_cup=4, in_bowl={"a": 15, "b": 2})
+    assert counts.as_dict() == {
+        "total": 24, "in_cup": 4, "left_cup": 20, "in_bowl": {"a": 15, "b": 2}, "elsewhere": 3,
+    }  # fmt: skip
+    assert counts.as_dict("a") | {} == {**counts.as_dict(), "in_target": 15, "pour_success": True}
+    assert counts.as_dict("c")["in_target"] == 0 and counts.as_dict("c")["pour_success"] is False
+
+
+def test_pour_edges_of_tiny_cups_and_a_target_never_reached() -> None:
+    assert ParticleCounts(1, 0, {"target": 1}).pour_success("target")  # one particle, landed
+    assert not ParticleCounts(1, 1, {"target": 0}).pour_success("target")
+    assert not ParticleCounts(10, 9, {"other": 0}).pour_success("target")  # 1 left, elsewhere
+    assert not ParticleCounts(10, 9, {}).pour_success("target")
+
+
+def test_a_cup_closed_on_in_the_air_touches_both_fingers_and_is_held() -> None:
+    w = _world()
+    pick = PickDetector(w, CUP)
+    # move the cup (and its particles) between the open fingers of the arm at home
+    adr = w.model.joint(CUP).qposadr[0]
+    shift = w.tool_position + np.array([0.0, 0.0, -0.06]) - w.data.qpos[adr : adr + 3]
+    w.data.qpos[adr : adr + 3] += shift
+    for a in w.particle_qpos_adr[CUP]:
+        w.data.qpos[a : a + 3] += shift
+    mujoco.mj_forward(w.model, w.data)
+    assert fingers_touch(w, CUP) == (False, True)  # the open right finger grazes its wall
+    w.apply_action(np.r_[HOME_QPOS, 1.0])
+    assert not pick.held()  # closing, but one finger is not a grip
+    w.step(10)
+    assert fingers_touch(w, CUP) == (True, True)
+    assert fingers_touch(w, ROUND) == (False, False)  # a bowl on the table touches no finger
+    assert pick.held()
+    assert pick.lift() > 0.3  # far above where it stood
