@@ -92,3 +92,30 @@ def test_iou_of_disjoint_touching_and_degenerate_boxes() -> None:
     b = np.array([[0.2, 0.0, 0.4, 0.2], [0.1, 0.1, 0.1, 0.1], [0.05, 0.05, 0.15, 0.15]])
     assert box_iou(a, b)[0] == pytest.approx([0.0, 0.0, 0.25])
     assert box_iou(b[1:2], b[1:2])[0, 0] == 0.0  # zero area: no union to divide by
+
+
+def test_iou_of_boxes_apart_along_one_axis_or_both_is_zero() -> None:
+    a = np.array([[0.0, 0.0, 0.2, 0.2]])
+    apart = np.array(
+        [
+            [0.3, 0.0, 0.5, 0.2],  # apart in x, level in y
+            [0.0, 0.3, 0.2, 0.5],  # apart in y
+            [0.3, 0.3, 0.5, 0.5],  # apart in both (negative overlaps multiply to > 0)
+        ]
+    )
+    assert box_iou(a, apart)[0].tolist() == [0.0, 0.0, 0.0]
+    assert box_iou(apart, a)[:, 0].tolist() == [0.0, 0.0, 0.0]
+
+
+def test_nms_suppresses_at_more_than_one_half_by_default() -> None:
+    dets = [Detection(1, (0.0, 0.0, 0.5, 1.0), 0.9), Detection(2, (0.0, 0.0, 0.3, 1.0), 0.8)]
+    assert [d.class_index for d in non_max_suppression(dets)] == [1]  # IoU 0.6
+    wide = [Detection(1, (0.0, 0.0, 0.5, 1.0), 0.9), Detection(2, (0.0, 0.0, 0.2, 1.0), 0.8)]
+    assert len(non_max_suppression(wide)) == 2  # IoU 0.4
+
+
+def test_detection_json_rounds_to_four_decimals() -> None:
+    d = Detection(4, (0.123456, 0.5, 0.654321, 0.99999), 0.333333)
+    assert d.to_json() == {
+        "class": d.class_id, "bbox": [0.1235, 0.5, 0.6543, 1.0], "score": 0.3333,
+    }  # fmt: skip
