@@ -71,3 +71,22 @@ def test_bad_arguments_are_rejected() -> None:
         tokenize(None)  # type: ignore[arg-type]
     with pytest.raises(InvalidInputError, match=r"max_words.*0"):
         tokenize("cup", max_words=0)
+    with pytest.raises(InvalidInputError, match="got int: 5"):
+        tokenize(5)  # type: ignore[arg-type]
+    for bad in (True, 1.0, -3):
+        with pytest.raises(InvalidInputError, match="max_words must be a positive int"):
+            tokenize("cup", max_words=bad)  # type: ignore[arg-type]
+    assert tokenize("cup", max_words=1) == ["cup"]
+
+
+def test_combining_marks_inside_a_word_are_dropped_not_split_on() -> None:
+    assert tokenize("na\u0308ive cafe\u0301s") == ["naive", "cafes"]
+    assert tokenize("naïve") == ["nave"]  # a precomposed non-ASCII letter is dropped whole
+
+
+def test_the_truncation_warning_points_at_the_caller() -> None:
+    from langpolicy.lang.tokenize import TruncationWarning
+
+    with pytest.warns(TruncationWarning) as record:
+        tokenize("a b c", max_words=2)
+    assert record[0].filename == __file__
