@@ -13,6 +13,7 @@ import pytest
 from langpolicy.cli import main
 from langpolicy.errors import InvalidInputError
 from langpolicy.evaluate.perception import make_perception
+from langpolicy.lang.vocabulary import HELDOUT_WORDS
 from langpolicy.policy.checkpoint import save_policy
 from policy.conftest import make_policy
 
@@ -142,10 +143,15 @@ def test_tasks_in_gt_mode_with_every_variation_and_videos(tiny_model: Path, tmp_
     )
     assert first["pick_text"] == "lift the green mug" and first["pour_text"]
     assert second["cup"] == "cup-red" and second["pour_text"] == "empty it into the blue one"
-    assert first["mode"] == "gt" and first["mae"]["pick"] is not None
+    assert first["mode"] == "gt" and first["mae"]["pick"] > 0  # the tiny policy is no expert
+    assert first["expert_success"] is True and first["pick_success"] is False
+    # --heldout-words: the generated pour sentence uses at least one held-out word
+    assert any(f" {w} " in f" {first['pour_text']} " for w in HELDOUT_WORDS), first["pour_text"]
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["config"]["mode"] == "gt" and metrics["config"]["push"]
     assert metrics["config"]["illumination"] and metrics["config"]["tasks"]
+    assert metrics["config"]["heldout_words"] and metrics["config"]["perception"] == "oracle"
+    assert metrics["n"] == 2 and metrics["n_skipped"] == 0
     videos = sorted(p.name for p in (out / "videos").iterdir())
     assert videos == ["1000000-line1.mp4", "1000000-line2.mp4"]
     assert all((out / "videos" / v).stat().st_size > 0 for v in videos)
