@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import hashlib
@@ -404,15 +405,20 @@ class _RunDir:
         line = (json.dumps(rec) + "\n").encode()
         try:
             fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
-            try:
-                written = os.write(fd, line)
-                if written != len(line):
-                    raise OSError(errno.ENOSPC, "short write")
-                os.fsync(fd)
-            finally:
-                os.close(fd)
         except OSError as err:
             raise _write_error(path, err) from None
+        try:
+            size = os.fstat(fd).st_size
+            view = memoryview(line)
+            while view:  # a short write is followed by one that raises (ENOSPC, EFBIG)
+                view = view[os.write(fd, view) :]
+            os.fsync(fd)
+        except OSError as err:
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, size)  # no part of the line stays: the journal is whole
+            raise _write_error(path, err) from None
+        finally:
+            os.close(fd)
         self.done[int(rec["index"])] = rec
 
     def finish(self, kept: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any]:
