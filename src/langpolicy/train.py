@@ -88,6 +88,7 @@ class Trainer:
         self.extra = dict(extra or {})
         self.out = Path(out)
         self.log = log
+        _check_out(self.out)
         self.out.mkdir(parents=True, exist_ok=True)
         torch.manual_seed(cfg.seed)
         samples = [train[i] for i in range(len(train))]  # type: ignore[arg-type]
@@ -263,6 +264,11 @@ class Trainer:
         return info
 
 
+def _check_out(out: str | Path) -> None:
+    if Path(out).exists() and not Path(out).is_dir():
+        raise InvalidInputError(f"--out {out} exists and is not a directory")
+
+
 def step_limits(samples: Sequence[Sample]) -> dict[str, int]:
     """1.5x the longest training demonstration of each sub-task (the evaluation's limits)."""
     out: dict[str, int] = {}
@@ -298,6 +304,7 @@ def train_on_dataset(
     """Train on the train split of dataset directories; validate on the validation split of
     `val_data` (or of `data` when none is given). Train and validation never share a scene:
     their seeds come from disjoint ranges (langpolicy.sim.seeds)."""
+    _check_out(out)  # before any work
     train_samples = load_samples(data, "train", cfg.candidates)
     val_samples = load_samples(val_data or data, "validation", cfg.candidates)
     if not train_samples:
