@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import textwrap
@@ -81,12 +82,15 @@ def test_a_pair_of_two_saves_is_refused_naming_the_stale_file(tmp_path: Path) ->
         Trainer(tiny(10), samples(6), None, tmp_path, log=lambda _: None).resume()
 
 
-def test_a_bit_flip_in_the_weights_is_refused(tmp_path: Path) -> None:
+@pytest.mark.parametrize("name", ["last.safetensors", "state.pt"])
+def test_a_bit_flip_in_the_weights_or_the_state_is_refused_by_name(
+    name: str, tmp_path: Path
+) -> None:
     trainer = Trainer(tiny(5), samples(6), None, tmp_path, log=lambda _: None, progress=False)
     trainer.run()
-    path = tmp_path / "last.safetensors"
+    path = tmp_path / name
     data = bytearray(path.read_bytes())
-    data[-5] ^= 0x10  # in the last tensor's bytes: the header still reads
+    data[len(data) // 2] ^= 0x10  # in tensor bytes: the file still loads
     path.write_bytes(bytes(data))
-    with pytest.raises(CheckpointError, match=r"other weights than last\.safetensors holds"):
+    with pytest.raises(CheckpointError, match=rf"{re.escape(name)}( does not match|: corrupt)"):
         Trainer(tiny(5), samples(6), None, tmp_path, log=lambda _: None).resume()

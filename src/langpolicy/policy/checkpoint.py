@@ -98,6 +98,8 @@ def _why(err: BaseException) -> str:
 WEIGHTS_NAME: Final[str] = "last.safetensors"
 STATE_NAME: Final[str] = "state.pt"
 HISTORY_NAME: Final[str] = "history.json"
+INDEX_NAME: Final[str] = "checkpoint.json"
+"""Renamed last: the step and the SHA-256 of the weights and of the state of the pair."""
 PAIR_KEY: Final[str] = "weights_sha256"
 """The training state holds the SHA-256 of the weights file saved with it, and its step."""
 
@@ -138,7 +140,19 @@ def save_training_checkpoint(
     weights = _weights_bytes(policy, _policy_meta(policy, extra))
     buf = io.BytesIO()
     torch.save({**state, PAIR_KEY: hashlib.sha256(weights).hexdigest()}, buf)
-    blobs = ((tmp_w, weights), (tmp_s, buf.getvalue()), (tmp_h, json.dumps(history).encode()))
+    state_bytes = buf.getvalue()
+    index = {
+        "step": int(state["step"]) if "step" in state else None,
+        WEIGHTS_NAME: hashlib.sha256(weights).hexdigest(),
+        STATE_NAME: hashlib.sha256(state_bytes).hexdigest(),
+    }
+    tmp_i = d / f".{INDEX_NAME}{tag}"
+    blobs = (
+        (tmp_w, weights),
+        (tmp_s, state_bytes),
+        (tmp_h, json.dumps(history).encode()),
+        (tmp_i, json.dumps(index, indent=2).encode()),
+    )
     try:
         for tmp, data in blobs:
             with open(tmp, "wb") as fh:
@@ -154,7 +168,8 @@ def save_training_checkpoint(
                 "is intact"
             ) from None
         raise
-    for tmp, name in ((tmp_w, WEIGHTS_NAME), (tmp_s, STATE_NAME), (tmp_h, HISTORY_NAME)):
+    names = ((tmp_w, WEIGHTS_NAME), (tmp_s, STATE_NAME), (tmp_h, HISTORY_NAME), (tmp_i, INDEX_NAME))
+    for tmp, name in names:
         os.replace(tmp, d / name)  # renames write no data: a full disk does not stop them
     fd = os.open(d, os.O_RDONLY)
     try:
@@ -166,30 +181,51 @@ def save_training_checkpoint(
 def load_training_checkpoint(
     directory: str | Path, expect: PolicyConfig | None = None
 ) -> tuple[PolicyModule, dict[str, Any]]:
-    """The policy and the training state of DIR's last checkpoint, checked to be one pair:
-    a state whose weights hash or step differs from last.safetensors' is refused, naming the
-    file that is stale (older)."""
+    """The policy and the training state of DIR's last checkpoint, checked to be one pair
+    and undamaged: weights and state of different steps are refused naming the stale
+    (older) file; a file that does not match checkpoint.json's hash (a bit flip, a copy of
+    another save) is refused by name."""
     d = Path(directory)
     weights, state_path = d / WEIGHTS_NAME, d / STATE_NAME
     policy = load_policy(weights, expect=expect)
     state = load_state(state_path)
     w_step = extra_info(weights).get("step")
     s_step = int(state["step"]) if "step" in state else None
-    pair = state.get(PAIR_KEY)
-    same_hash = pair is None or pair == _sha256(weights)
-    if (w_step is not None and s_step is not None and int(w_step) != s_step) or not same_hash:
-        if w_step is not None and s_step is not None and int(w_step) != s_step:
-            stale, fresh = (state_path, weights) if s_step < int(w_step) else (weights, state_path)
-            why = f"{weights.name} is of step {w_step}, {state_path.name} of step {s_step}"
-        else:
-            stale, fresh = state_path, weights
-            why = f"{state_path.name} was saved with other weights than {weights.name} holds"
+    if w_step is not None and s_step is not None and int(w_step) != s_step:
+        stale, fresh = (state_path, weights) if s_step < int(w_step) else (weights, state_path)
         raise CheckpointError(
-            f"{d}: the weights and the training state are not one checkpoint ({why}): "
+            f"{d}: the weights and the training state are not one checkpoint "
+            f"({weights.name} is of step {w_step}, {state_path.name} of step {s_step}): "
             f"{stale} is stale, {fresh} newer. Resuming would mix two saves; restore the "
             "pair, or train from scratch into another --out"
         )
+    if (d / INDEX_NAME).is_file():
+        _check_index(d)
+    elif state.get(PAIR_KEY) not in (None, _sha256(weights)):
+        raise CheckpointError(
+            f"{d}: {state_path.name} was saved with other weights than {weights.name} holds "
+            "(one of them is damaged or of another save); restore the pair, or train from "
+            "scratch into another --out"
+        )
     return policy, state
+
+
+def _check_index(d: Path) -> None:
+    """Each file of the pair against checkpoint.json: a damaged file, or one of another
+    save, is named."""
+    path = d / INDEX_NAME
+    try:
+        index = json.loads(path.read_text())
+        want = {name: str(index[name]) for name in (WEIGHTS_NAME, STATE_NAME)}
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as err:
+        raise CheckpointError(f"{path} is damaged ({type(err).__name__}: {err})") from None
+    for name, digest in want.items():
+        if _sha256(d / name) != digest:
+            raise CheckpointError(
+                f"{d / name} does not match {path} (step {index.get('step')}): it is damaged "
+                "or of another save. Resuming would mix two saves; restore the pair, or train "
+                "from scratch into another --out"
+            )
 
 
 def _member_header(policy: PolicyModule) -> dict[str, str]:
