@@ -203,7 +203,7 @@ def test_quantity_rule_on_both_sides_of_each_edge(
 
 
 def test_an_unknown_quantity_is_refused() -> None:
-    with pytest.raises(InvalidInputError, match=r"quantity.*'half'"):
+    with pytest.raises(InvalidInputError, match=r"^unknown quantity 'half'"):
         quantity_matches("half", 0.5)
 
 
@@ -285,6 +285,7 @@ def test_refusals_are_counted_by_the_first_sentences_reason() -> None:
         return e
 
     eps = [
+        episode(True, True),  # not refused (first, so that counting goes past it)
         refusal("no_match", None),
         refusal("ambiguous", "no_match"),  # the pick sentence's reason
         refusal(None, "ambiguous"),

@@ -355,16 +355,21 @@ def test_pour_edges_of_tiny_cups_and_a_target_never_reached() -> None:
     assert not ParticleCounts(10, 9, {}).pour_success("target")
 
 
-def test_a_cup_closed_on_in_the_air_touches_both_fingers_and_is_held() -> None:
-    w = _world()
-    pick = PickDetector(w, CUP)
-    # move the cup (and its particles) between the open fingers of the arm at home
+def _cup_between_the_fingers(w: World, dz: float) -> None:
+    """Move the cup (and its particles) to `dz` below the tool point of the arm at home."""
     adr = w.model.joint(CUP).qposadr[0]
-    shift = w.tool_position + np.array([0.0, 0.0, -0.06]) - w.data.qpos[adr : adr + 3]
+    shift = w.tool_position + np.array([0.0, 0.0, dz]) - w.data.qpos[adr : adr + 3]
     w.data.qpos[adr : adr + 3] += shift
     for a in w.particle_qpos_adr[CUP]:
         w.data.qpos[a : a + 3] += shift
     mujoco.mj_forward(w.model, w.data)
+
+
+def test_a_cup_closed_on_in_the_air_touches_both_fingers_and_is_held() -> None:
+    w = _world()
+    pick = PickDetector(w, CUP)
+    assert pick.last_held == False and abs(pick.last_lift) < 1e-3  # noqa: E712 (np.bool_)
+    _cup_between_the_fingers(w, -0.06)
     assert fingers_touch(w, CUP) == (False, True)  # the open right finger grazes its wall
     w.apply_action(np.r_[HOME_QPOS, 1.0])
     assert not pick.held()  # closing, but one finger is not a grip
@@ -373,3 +378,18 @@ def test_a_cup_closed_on_in_the_air_touches_both_fingers_and_is_held() -> None:
     assert fingers_touch(w, ROUND) == (False, False)  # a bowl on the table touches no finger
     assert pick.held()
     assert pick.lift() > 0.3  # far above where it stood
+    higher = _world()
+    _cup_between_the_fingers(higher, -0.04)
+    assert fingers_touch(higher, CUP) == (True, False)  # now the left finger alone
+
+
+def test_lift_is_measured_from_where_the_cup_stood_when_watching_began() -> None:
+    w = _world()
+    adr = w.model.joint(CUP).qposadr[0]
+    w.data.qpos[adr + 2] += 0.20  # the cup stands on something 20 cm high
+    mujoco.mj_forward(w.model, w.data)
+    pick = PickDetector(w, CUP)
+    assert pick.rest_height == pytest.approx(0.20, abs=1e-3)
+    w.data.qpos[adr + 2] += 0.03
+    mujoco.mj_forward(w.model, w.data)
+    assert pick.lift() == pytest.approx(0.03, abs=1e-6)
