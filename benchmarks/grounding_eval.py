@@ -81,13 +81,17 @@ def _share(flags: list[bool]) -> float:
     return float(np.mean(flags)) if flags else float("nan")
 
 
+def _detected(rows: list[dict[str, Any]], case: str) -> float:
+    return _share([r["status"] == case for r in rows if r["case"] == case])
+
+
 def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
     valid = [r for r in rows if r["case"] == "valid"]
     pours = [r for r in valid if r["subtask"] == "pour"]
     out: dict[str, Any] = {
         "n": {c: sum(r["case"] == c for r in rows) for c in ("valid", "no_match", "ambiguous")},
-        "no_match_detected": _share([r["status"] == "no_match" for r in rows if r["case"] == "no_match"]),
-        "ambiguous_detected": _share([r["status"] == "ambiguous" for r in rows if r["case"] == "ambiguous"]),
+        "no_match_detected": _detected(rows, "no_match"),
+        "ambiguous_detected": _detected(rows, "ambiguous"),
         "false_refusal": _share([r["status"] != "ok" for r in valid]),
         "valid_right": _share([r["status"] == "ok" and r["target"] == r["expect"] for r in valid]),
         "quantity_right": _share([r["quantity_read"] == r["quantity"] for r in pours]),

@@ -43,7 +43,9 @@ TWO_CUPS = seen("cup-red", "cup-blue", "bowl-small-round-red", "bowl-large-squar
 
 
 def test_fit_multiplies_the_agreement_of_every_slot() -> None:
-    b = belief(kind={"cup": 0.7, "none": 0.2, "bowl": 0.1}, color={"red": 0.6, "none": 0.1, "blue": 0.3})
+    b = belief(
+        kind={"cup": 0.7, "none": 0.2, "bowl": 0.1}, color={"red": 0.6, "none": 0.1, "blue": 0.3}
+    )
     # kind: 0.7 + 0.2 = 0.9; color: 0.6 + 0.1 = 0.7; size and shape "none": 1
     assert fit(b, object_class("cup-red")) == pytest.approx(0.63)
     assert fit(b, object_class("cup-blue")) == pytest.approx(0.9 * 0.4)

@@ -35,7 +35,7 @@ def test_training_references_use_no_heldout_word() -> None:
 def test_heldout_references_use_heldout_words() -> None:
     rng = np.random.default_rng(2)
     refs = [sample_reference(rng, "pour", heldout=True) for _ in range(300)]
-    held = HELDOUT_WORDS + (OTHER_COLORS.heldout,)
+    held = (*HELDOUT_WORDS, OTHER_COLORS.heldout)
     assert sum(any(_has(r.text, w) for w in held) for r in refs) >= 0.95 * len(refs)
 
 

@@ -24,7 +24,9 @@ def named(text: str) -> dict[str, str]:
 def fitting(text: str, objects: list[ObjectClass], kind: str) -> list[str]:
     said = named(text)
     return [
-        o.id for o in objects if o.kind == kind and all(o.features()[f] == v for f, v in said.items())
+        o.id
+        for o in objects
+        if o.kind == kind and all(o.features()[f] == v for f, v in said.items())
     ]
 
 

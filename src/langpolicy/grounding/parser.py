@@ -27,6 +27,7 @@ import torch
 from torch import nn
 
 from langpolicy.errors import CheckpointError, InvalidInputError
+from langpolicy.grounding.colors import tabletop_color
 from langpolicy.lang.encoders import MINILM_DIM, minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS
 from langpolicy.lang.tokenize import tokenize
@@ -99,9 +100,17 @@ class SlotParser(nn.Module):
 class Grounder:
     """The parser with its encoder: sentences in, `SlotBelief`s out."""
 
-    def __init__(self, net: SlotParser, info: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        net: SlotParser,
+        info: Mapping[str, Any] | None = None,
+        vocabulary: frozenset[str] = frozenset(),
+    ) -> None:
         self.net = net.eval()
         self.info = dict(info or {})
+        self.vocabulary = vocabulary
+        """Every word of the parser's training corpus; a colour word outside it is read
+        by how the colour looks (`grounding.colors`), not by the parser."""
 
     def parse(self, text: str) -> SlotBelief:
         """Read one sentence. A sentence with no word the tokenizer keeps is refused."""
@@ -122,8 +131,28 @@ class Grounder:
                 for j, k in enumerate(SLOTS)
             }
             words = {k: _word_at(tokens[i], alpha[i, j].numpy()) for j, k in enumerate(SLOTS)}
+            seen_color = self._unknown_color(text)
+            if seen_color is not None:
+                name, value = seen_color
+                p["color"] = {v: float(v == value) for v in SLOT_VALUES["color"]}
+                words["color"] = name
             out.append(SlotBelief(text, p, words))
         return out
+
+    def _unknown_color(self, text: str) -> tuple[str, str] | None:
+        """The first colour name (one or two words) in `text` that has a word the parser
+        never saw, with the tabletop colour it looks like."""
+        if not self.vocabulary:
+            return None
+        words = tokenize(text, max_words=10**6)
+        for j, word in enumerate(words):
+            if word in self.vocabulary:
+                continue
+            for name in (" ".join(words[j - 1 : j + 1]), " ".join(words[j : j + 2]), word):
+                value = tabletop_color(name) if name else None
+                if value is not None:
+                    return name, value
+        return None
 
 
 def check_sentence(text: object) -> str:
@@ -159,9 +188,12 @@ def _word_at(tokens: list[str], weights: np.ndarray) -> str:
     return "".join(t.removeprefix("##") for t in tokens[start:end])
 
 
-def save_grounder(net: SlotParser, path: str | Path, info: Mapping[str, Any]) -> None:
+def save_grounder(
+    net: SlotParser, path: str | Path, info: Mapping[str, Any], vocabulary: frozenset[str]
+) -> None:
     """Write the parser's weights with a header that rebuilds it (atomic)."""
     meta = {
+        "vocabulary": json.dumps(sorted(vocabulary)),
         "grounder_version": str(GROUNDER_VERSION),
         "hidden": str(net.hidden),
         "slots": json.dumps({k: list(v) for k, v in SLOT_VALUES.items()}),
@@ -198,7 +230,8 @@ def load_grounder(path: str | Path | None = None) -> Grounder:
         raise CheckpointError(f"{p} was trained for other slot values: {slots}")
     net = SlotParser(int(meta["hidden"]))
     load_weights(net, p, "grounder")
-    grounder = Grounder(net, json.loads(meta.get("info", "{}")))
+    vocabulary = frozenset(json.loads(meta.get("vocabulary", "[]")))
+    grounder = Grounder(net, json.loads(meta.get("info", "{}")), vocabulary)
     _LOADED.clear()
     _LOADED[key] = grounder
     return grounder

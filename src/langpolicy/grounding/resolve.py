@@ -39,6 +39,9 @@ class Seen:
 
     id: str
     cls: ObjectClass
+    x: float = 0.0
+    """The horizontal centre of its box in the image (0 left, 1 right): people are told
+    about objects from left to right."""
 
 
 @dataclass(frozen=True)
@@ -93,7 +96,7 @@ def seen_from_slots(ids: Sequence[str], features: np.ndarray, mask: np.ndarray) 
         )
     n = len(OBJECT_CLASSES) - 1
     return [
-        Seen(str(i), OBJECT_CLASSES[round(float(f[0]) * n)])
+        Seen(str(i), OBJECT_CLASSES[round(float(f[0]) * n)], float(f[1] + f[3]) / 2)
         for i, f, m in zip(ids, features, mask, strict=True)
         if m
     ]
@@ -117,9 +120,11 @@ def ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
     if subtask not in SUBTASKS:
         raise unknown("sub-task", subtask, SUBTASKS)
     kind = KIND_OF[subtask]
-    mine = [s for s in seen if s.cls.kind == kind]
+    mine = sorted((s for s in seen if s.cls.kind == kind), key=lambda s: s.x)
     fits = {s.id: fit(belief, s.cls) for s in mine}
-    matches = tuple(sorted((i for i, v in fits.items() if v >= FIT_THRESHOLD), key=lambda i: -fits[i]))
+    matches = tuple(
+        sorted((i for i, v in fits.items() if v >= FIT_THRESHOLD), key=lambda i: -fits[i])
+    )
     quantity = _quantity(belief) if subtask == "pour" else None
     if len(matches) == 1:
         target = next(s for s in mine if s.id == matches[0])
@@ -136,8 +141,8 @@ def ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
             belief.text, subtask, "no_match", None, (), fits, quantity, message, None,
             choices, belief,
         )  # fmt: skip
-    fitting = [s for s in mine if s.id in matches]
-    choices = tuple((s.id, _phrase(s.cls, fitting, one=True)) for s in fitting)
+    fit_seen = [s for s in mine if s.id in matches]
+    choices = tuple((s.id, _phrase(s.cls, fit_seen, one=True)) for s in fit_seen)
     message = _which_message(kind, [p for _, p in choices])
     return Grounding(
         belief.text, subtask, "ambiguous", None, matches, fits, quantity, message, None,

@@ -25,7 +25,13 @@ import numpy as np
 
 from langpolicy.constants import BOWL_COLORS, CUP_COLORS
 from langpolicy.errors import unknown
-from langpolicy.lang.templates import PICK_TEMPLATES, Template, noun_phrase, pour_templates
+from langpolicy.lang.templates import (
+    PICK_TEMPLATES,
+    PhrasePattern,
+    Template,
+    noun_phrase,
+    pour_templates,
+)
 from langpolicy.lang.vocabulary import (
     BOWL_NOUNS,
     COLOR_WORDS,
@@ -56,9 +62,10 @@ SLOTS: Final[tuple[str, ...]] = tuple(SLOT_VALUES)
 
 # --- words only the parser's corpus uses ----------------------------------------------------
 OTHER_COLORS: Final[SynonymClass] = SynonymClass(
-    "other color", ("black", "white", "grey", "gray", "brown", "orange"), "purple"
+    "other color", ("black", "white", "grey", "gray", "brown", "orange", "purple"), "silver"
 )
-"""Basic colour terms (Berlin and Kay's eleven) that no tabletop object has."""
+"""Basic colour terms (Berlin and Kay's eleven) that no tabletop object has; held out: a
+colour term beyond them."""
 OTHER_NOUNS: Final[SynonymClass] = SynonymClass(
     "other object",
     ("bottle", "spoon", "fork", "knife", "book", "phone", "banana", "apple", "block", "box"),
@@ -71,7 +78,7 @@ ANY_NOUNS: Final[tuple[str, ...]] = ("one", "thing", "object", "item")
 PARSER_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
     {
         "pick verb": ("pick up", "hold", "carry", "nab", "lift up"),
-        "pour verb": ("empty", "put", "tip out", "pour out"),
+        "pour verb": ("put", "tip out", "pour out", "let fall"),
         "cup": ("coffee cup", "drinking glass", "cups"),
         "bowl": ("bin", "receptacle", "bowls"),
         "red": ("reddish", "red colored", "bright red", "dark red", "tomato", "blood red"),
@@ -130,6 +137,16 @@ EXTRA_PICK: Final[tuple[Template, ...]] = tuple(
         "could you {verb} {cup_phrase} for me please",
     )
 )
+EXTRA_POUR_ALL: Final[tuple[Template, ...]] = tuple(
+    Template(t, ("all",))
+    for t in (
+        "empty the {cup_noun} into {bowl_phrase}",
+        "empty it into {bowl_phrase}",
+        "empty it in {bowl_phrase}",
+        "{verb} {quantity} into {bowl_phrase} until nothing is left",
+    )
+)
+"""Structures whose words say "all" by themselves ("empty the cup")."""
 EXTRA_POUR: Final[tuple[Template, ...]] = tuple(
     Template(t, ("some", "all"))
     for t in (
@@ -195,9 +212,9 @@ def sample_reference(
     labels = {"kind": kind, "color": "none", "size": "none", "shape": "none"}
     p_feature = 0.5 if kind != "cup" else 0.25
     colors = SLOT_VALUES["color"][:-2]
-    if kind == "cup" or rng.random() < 0.7:
-        if rng.random() < (0.8 if kind == "cup" else 0.55):
-            labels["color"] = "other" if rng.random() < 0.12 else _draw(rng, colors)
+    named = kind == "cup" or rng.random() < 0.7
+    if named and rng.random() < (0.8 if kind == "cup" else 0.55):
+        labels["color"] = "other" if rng.random() < 0.12 else _draw(rng, colors)
     for feature in ("size", "shape"):
         if rng.random() < p_feature:
             labels[feature] = _draw(rng, SLOT_VALUES[feature][:-1])
@@ -213,7 +230,7 @@ def sample_reference(
     use_held = heldout and kind in ("cup", "bowl", "other")
     noun = _draw(rng, _noun_words(kind, use_held))
     pronoun = kind == "none" and not feats and rng.random() < 0.5
-    pattern = "adjective" if not feats or rng.random() < 0.7 else "relative"
+    pattern: PhrasePattern = "adjective" if not feats or rng.random() < 0.7 else "relative"
     phrase = "it" if pronoun else noun_phrase(pattern, noun, **feats)
     if subtask == "pick":
         template = _draw_template(rng, (*PICK_TEMPLATES, *EXTRA_PICK))
@@ -221,7 +238,8 @@ def sample_reference(
         fills["cup_phrase"] = phrase
     else:
         q = labels["quantity"]
-        template = _draw_template(rng, (*pour_templates(q), *EXTRA_POUR))
+        extra = (*EXTRA_POUR, *EXTRA_POUR_ALL) if q == "all" else EXTRA_POUR
+        template = _draw_template(rng, (*pour_templates(q), *extra))
         fills = {
             "verb": _draw(rng, _words(POUR_VERBS, PARSER_WORDS["pour verb"], heldout)),
             "quantity": _draw(rng, _words(QUANTITY_WORDS[q], PARSER_WORDS[q], heldout)),

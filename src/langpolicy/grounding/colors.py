@@ -1,0 +1,73 @@
+"""Colour words the parser never saw, grounded by how the colour looks.
+
+MiniLM knows little about hue: on its own, "maroon" lies nearer "green" than "red", and
+"canary" nearer "orange" than "yellow" (docs/grounding.md gives the table). A word the
+parser's corpus never held is therefore looked up in a colour-naming survey, the xkcd
+colour survey's 949 names with their sRGB values (`matplotlib.colors.XKCD_COLORS`), then
+CSS's 148 (`CSS4_COLORS`), and compared with the tabletop's own colours
+(`sim.objects.COLOR_RGBA`) in CIELAB:
+
+    dE(c1, c2) = || Lab(c1) - Lab(c2) ||          (CIE76)
+
+The nearest tabletop colour wins; a colour with chroma below `ACHROMATIC_CHROMA` (black,
+white, greys) is "other", since every tabletop colour is saturated. CIE76 was chosen over
+a hue-angle rule on the generator's training colour words found in the survey: it names
+all of them right, the hue rule puts "rose" and "pinkish" with red.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from functools import cache
+from typing import Final
+
+import numpy as np
+
+from langpolicy.sim.objects import COLOR_RGBA
+
+ACHROMATIC_CHROMA: Final[float] = 15.0
+"""CIELAB chroma sqrt(a^2 + b^2) below which a colour counts as achromatic; the tabletop's
+least saturated colour (pink) has chroma 62, a mid grey 0."""
+_WHITE_D65: Final = np.array([0.95047, 1.0, 1.08883])
+_SRGB_TO_XYZ: Final = np.array(
+    [[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]
+)
+
+
+def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
+    """sRGB in [0, 1] (..., 3) -> CIELAB (..., 3), D65 white (IEC 61966-2-1, CIE 1976)."""
+    c = np.asarray(rgb, dtype=np.float64)
+    linear = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    xyz = linear @ _SRGB_TO_XYZ.T / _WHITE_D65
+    d = 6 / 29
+    f = np.where(xyz > d**3, np.cbrt(xyz), xyz / (3 * d * d) + 4 / 29)
+    return np.stack(
+        [116 * f[..., 1] - 16, 500 * (f[..., 0] - f[..., 1]), 200 * (f[..., 1] - f[..., 2])],
+        axis=-1,
+    )
+
+
+@cache
+def color_names() -> Mapping[str, tuple[float, float, float]]:
+    """Colour name (lower case, words separated by spaces) -> sRGB in [0, 1]."""
+    import matplotlib.colors as mcolors
+
+    names: dict[str, tuple[float, float, float]] = {}
+    for key, value in mcolors.XKCD_COLORS.items():
+        names[key.removeprefix("xkcd:")] = mcolors.to_rgb(value)
+    for key, value in mcolors.CSS4_COLORS.items():
+        names.setdefault(key, mcolors.to_rgb(value))
+    return names
+
+
+def tabletop_color(name: str) -> str | None:
+    """The tabletop colour (`COLOR_RGBA`'s names) or "other" that the colour name `name`
+    looks like; None when `name` is not a colour name."""
+    rgb = color_names().get(name.lower().strip())
+    if rgb is None:
+        return None
+    lab = srgb_to_lab(np.array(rgb))
+    if float(np.hypot(lab[1], lab[2])) < ACHROMATIC_CHROMA:
+        return "other"
+    table = {k: srgb_to_lab(np.array(v[:3])) for k, v in COLOR_RGBA.items()}
+    return min(table, key=lambda k: float(np.linalg.norm(lab - table[k])))

@@ -1,0 +1,36 @@
+"""Colour names grounded by appearance: CIELAB against textbook values, survey names to
+the tabletop's colours."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from langpolicy.grounding.colors import ACHROMATIC_CHROMA, srgb_to_lab, tabletop_color
+
+
+def test_srgb_to_lab_matches_the_textbook_values() -> None:
+    # CIE 1976 L*a*b* of sRGB primaries under D65 (e.g. Lindbloom's calculator)
+    assert srgb_to_lab(np.array([1.0, 1.0, 1.0])) == pytest.approx([100.0, 0.0, 0.0], abs=0.05)
+    assert srgb_to_lab(np.array([1.0, 0.0, 0.0])) == pytest.approx([53.24, 80.09, 67.20], abs=0.1)
+    assert srgb_to_lab(np.array([0.0, 0.0, 1.0])) == pytest.approx([32.30, 79.19, -107.86], abs=0.1)
+    assert srgb_to_lab(np.array([0.0, 0.0, 0.0])) == pytest.approx([0.0, 0.0, 0.0], abs=1e-6)
+
+
+def test_survey_names_map_to_the_tabletop_colour_they_look_like() -> None:
+    assert tabletop_color("scarlet") == "red"
+    assert tabletop_color("Emerald") == "green"
+    assert tabletop_color("sapphire") == "blue"
+    assert tabletop_color("mustard") == "yellow"
+    assert tabletop_color("bubblegum") == "pink"
+
+
+def test_achromatic_colours_are_other_on_both_sides_of_the_chroma_edge() -> None:
+    assert tabletop_color("black") == tabletop_color("grey") == "other"
+    lab = srgb_to_lab(np.array([0.85, 0.12, 0.10]))
+    assert np.hypot(lab[1], lab[2]) > ACHROMATIC_CHROMA  # the tabletop red is chromatic
+
+
+def test_a_word_that_is_no_colour_name_gives_none() -> None:
+    assert tabletop_color("cup") is None
+    assert tabletop_color("please") is None

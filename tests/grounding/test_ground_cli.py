@@ -1,0 +1,68 @@
+"""`langpolicy ground`: one JSON object per sentence, with the schema the docs give."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from langpolicy.cli import main
+from langpolicy.policy.checkpoint import save_policy
+from policy.conftest import make_policy
+
+KEYS = {"status", "target", "matches", "attention", "quantity", "message"}
+SEED = 1000005  # cup-green, cup-red and four bowls: two pink ones (small square, small round)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("model") / "tiny.safetensors"
+    save_policy(make_policy(), path, {"max_pick_steps": 4, "max_pour_steps": 4})
+    return path
+
+
+def test_one_sentence_gives_one_object_with_the_attention_over_the_candidates(
+    tiny: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["ground", "--seed", str(SEED), "--subtask", "pick", "grab the green mug"]
+    assert main([*argv, "--perception", "oracle", "--model", str(tiny)]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert set(obj) >= KEYS
+    assert (obj["status"], obj["target"], obj["matches"]) == ("ok", "cup-green", ["cup-green"])
+    assert obj["quantity"] is None
+    assert set(obj["attention"]) == {
+        "cup-green", "cup-red", "bowl-small-square-pink", "bowl-large-square-yellow",
+        "bowl-small-square-red", "bowl-small-round-pink",
+    }  # fmt: skip
+    assert sum(obj["attention"].values()) == pytest.approx(1.0, abs=1e-3)
+
+
+def test_a_tasks_file_gives_one_line_per_query_in_order(tmp_path: Path) -> None:
+    tasks = tmp_path / "q.jsonl"
+    queries = [
+        {"seed": SEED, "subtask": "pour", "text": "pour a little into the pink bowl", "x": 1},
+        {"seed": SEED, "subtask": "pour", "text": "empty it into the big yellow dish"},
+        {"seed": SEED, "subtask": "pick", "text": "pick up the blue cup"},
+    ]
+    tasks.write_text("".join(json.dumps(q) + "\n" for q in queries))
+    out = tmp_path / "g.jsonl"
+    argv = ["ground", "--tasks", str(tasks), "--perception", "oracle", "--no-attention"]
+    assert main([*argv, "--out", str(out)]) == 0
+    got = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [g["status"] for g in got] == ["ambiguous", "ok", "no_match"]
+    assert set(got[0]["matches"]) == {"bowl-small-square-pink", "bowl-small-round-pink"}
+    assert got[0]["quantity"] == "some" and got[1]["quantity"] == "all"
+    assert got[1]["target"] == "bowl-large-square-yellow"
+    assert got[2]["message"].startswith("I see no blue cup.")
+    assert all(set(g) >= KEYS and g["attention"] == {} for g in got)
+
+
+def test_bad_queries_name_the_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tasks = tmp_path / "bad.jsonl"
+    tasks.write_text(json.dumps({"seed": SEED, "subtask": "pick", "text": "!!!"}) + "\n")
+    assert main(["ground", "--tasks", str(tasks), "--no-attention"]) == 2
+    assert f"{tasks}:1: the sentence '!!!' holds no English word" in capsys.readouterr().err
+    tasks.write_text(json.dumps({"seed": SEED, "subtask": "push", "text": "grab it"}) + "\n")
+    assert main(["ground", "--tasks", str(tasks), "--no-attention"]) == 2
+    assert "unknown sub-task 'push'" in capsys.readouterr().err
