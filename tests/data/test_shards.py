@@ -154,3 +154,143 @@ def test_a_chunk_of_another_dataset_version_is_refused(tmp_path: Path, version: 
     with h5py.File(path, "r+") as f:
         f.attrs[ATTR_VERSION] = 1
     assert read_chunk_info(path, verify=True).seed_start == 10  # back to 1: whole again
+
+
+def test_the_header_says_what_read_chunk_info_returns(tmp_path: Path) -> None:
+    path = tmp_path / "chunk-000007.h5"
+    eps = [fake_episode(s, heldout=True) for s in (20, 21)]
+    info = write_chunk(path, 7, 20, 22, eps, [], True)
+    again = read_chunk_info(path, verify=True)
+    assert again == info
+    assert (again.path, again.index, again.heldout_words) == (path, 7, True)
+    assert again.bytes == path.stat().st_size and len(again.digest) == 64
+    assert _write(tmp_path / "plain.h5").heldout_words is False
+
+
+def _edit_attrs(path: Path, **change: Any) -> None:
+    with h5py.File(path, "r+") as f:
+        for key, value in change.items():
+            if value is None:
+                del f.attrs[key]
+            else:
+                f.attrs[key] = value
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"format": "something-else"}, "is not a langpolicy-dataset-chunk file"),
+        ({"format": None}, "is not a langpolicy-dataset-chunk file"),
+        ({"dataset_version": None}, "dataset version None, expected 1"),
+        ({"complete": None}, "has no completion marker"),
+        ({"n_episodes": 3}, "episode or failure count differs from its header"),
+        ({"n_failures": 0}, "episode or failure count differs from its header"),
+        ({"seed_end": 14}, r"seeds do not cover \[10, 14\) exactly once"),
+        ({"seed_start": 9}, r"seeds do not cover \[9, 13\) exactly once"),
+        ({"seed_start": None}, "is damaged: KeyError"),
+    ],
+)
+def test_each_header_check_names_the_chunk_and_what_is_wrong(
+    tmp_path: Path, change: dict[str, Any], message: str
+) -> None:
+    path = tmp_path / "chunk-000000.h5"
+    _write(path)
+    _edit_attrs(path, **change)
+    with pytest.raises(CorruptChunkError, match=f"^chunk {re.escape(str(path))}.*{message}"):
+        read_chunk_info(path)
+
+
+@pytest.mark.parametrize("last_only", [False, True])
+def test_offsets_that_do_not_match_the_arrays_are_named(tmp_path: Path, last_only: bool) -> None:
+    path = tmp_path / "chunk-000000.h5"
+    _write(path)
+    with h5py.File(path, "r+") as f:
+        offsets = f["pour/offsets"][()]
+        del f["pour/offsets"]
+        if last_only:
+            offsets[-1] -= 1  # the right length, but it stops short of the arrays' end
+        else:
+            offsets = offsets[:-1]
+        f["pour/offsets"] = offsets
+    with pytest.raises(CorruptChunkError, match="pour offsets do not match its arrays"):
+        read_chunk_info(path)
+
+
+def test_a_chunk_without_its_checksum_reads_but_does_not_verify(tmp_path: Path) -> None:
+    path = tmp_path / "chunk-000000.h5"
+    _write(path)
+    _edit_attrs(path, content_sha256=None)
+    assert read_chunk_info(path).digest == ""
+    with pytest.raises(CorruptChunkError, match="checksum mismatch"):
+        read_chunk_info(path, verify=True)
+
+
+@pytest.mark.parametrize("dataset", ["pour/sentence", "pick/image_png", "pour/phase"])
+def test_the_checksum_covers_strings_bytes_and_numbers(tmp_path: Path, dataset: str) -> None:
+    path = tmp_path / "chunk-000000.h5"
+    _write(path)
+    with h5py.File(path, "r+") as f:
+        ds = f[dataset]
+        if dataset.endswith("sentence"):
+            ds[0] = ds.asstr()[0] + " please"
+        elif dataset.endswith("png"):
+            ds[0] = np.concatenate([ds[0], np.zeros(1, dtype=np.uint8)])
+        else:
+            ds[0] = ds[0] + 0.5
+    read_chunk_info(path)  # the structure is whole
+    with pytest.raises(CorruptChunkError, match="checksum mismatch"):
+        read_chunk_info(path, verify=True)
+
+
+def test_the_checksum_is_the_documented_sha256(tmp_path: Path) -> None:
+    """The digest is every existing dataset's contract: written out here from its definition
+    (attributes but the digest and the marker, sorted, as key=repr; then each dataset, sorted
+    by name: name:shape:dtype; then strings and byte strings each with an 8-byte little-endian
+    length, numbers as their bytes)."""
+    import hashlib
+
+    path = tmp_path / "tiny.h5"
+    with h5py.File(path, "w") as f:
+        f.attrs["b"] = "two"
+        f.attrs["a"] = "one"
+        f.attrs["content_sha256"] = "ignored"
+        f.attrs["complete"] = "ignored"
+        f.create_dataset("g/text", data=np.array(["hi", "héllo"], dtype=object),
+                         dtype=h5py.string_dtype())  # fmt: skip
+        blob = f.create_dataset("g/blob", (2,), dtype=h5py.vlen_dtype(np.uint8))
+        blob[0], blob[1] = np.array([1, 2, 3], dtype=np.uint8), np.array([], dtype=np.uint8)
+        f.create_dataset("n", data=np.array([[1, 2], [3, 4]], dtype="<i2"))
+    h = hashlib.sha256()
+    h.update(b"a='one';b='two';")
+    h.update(b"g/blob:(2,):|O;" + (3).to_bytes(8, "little") + b"\x01\x02\x03")
+    h.update((0).to_bytes(8, "little"))
+    h.update(b"g/text:(2,):|O;" + (2).to_bytes(8, "little") + b"hi")
+    h.update(len("héllo".encode()).to_bytes(8, "little") + "héllo".encode())
+    h.update(b"n:(2, 2):<i2;" + b"\x01\x00\x02\x00\x03\x00\x04\x00")
+    with h5py.File(path, "r") as f:
+        assert shards.content_digest(f) == h.hexdigest()
+
+
+@pytest.mark.parametrize(
+    ("err", "says", "full"),
+    [
+        (OSError(errno.EFBIG, "File too large"), "(EFBIG: File too large)", True),
+        (OSError(errno.EACCES, "Permission denied"), "(EACCES: Permission denied)", False),
+        (OSError("no errno at all"), "(OSError: no errno at all)", False),
+    ],
+)
+def test_write_errors_say_why_and_whether_the_disk_is_full(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, err: OSError, says: str, full: bool
+) -> None:
+    def fail(*args: Any) -> None:
+        raise err
+
+    monkeypatch.setattr(shards, "_put", fail)
+    path = tmp_path / "chunk-000000.h5"
+    with pytest.raises(DatasetWriteError) as info:
+        _write(path)
+    text = str(info.value)
+    assert f"writing {path} failed {says}" in text
+    assert ("the disk is full" in text) is full
+    assert info.value.errno == (err.errno or 0)
+    assert list(tmp_path.iterdir()) == []
