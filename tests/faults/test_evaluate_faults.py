@@ -80,14 +80,14 @@ def test_ctrl_c_keeps_what_finished_and_the_rerun_resumes_to_the_same_metrics(
     tiny_model: Path, tmp_path: Path
 ) -> None:
     out, tag = tmp_path / "out", f"ctrl-c-{uuid.uuid4().hex}"
-    proc = start(*_args(tiny_model, out, 3), cwd=tmp_path, tag=tag)
+    proc = start(*_args(tiny_model, out, 3, 1), cwd=tmp_path, tag=tag)
     wait_for(lambda: len(_journal(out)) >= 1, what="a first episode")
     rc, err = ctrl_c(proc)
     line = assert_clean(err, rc, want=130)
     kept = _journal(out)
     assert "interrupted" in line and f"{len(kept)} finished episode(s) kept" in line
     assert not tagged(tag)
-    res = cli(*_args(tiny_model, out, 3), cwd=tmp_path)
+    res = cli(*_args(tiny_model, out, 3, 1), cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     resumed = _journal(out)
     assert [e["seed"] for e in resumed] == [1_000_000 + i for i in range(3)]
@@ -104,13 +104,13 @@ def test_a_full_disk_is_one_error_and_the_lines_written_stay_whole(
     tiny_model: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "out"
-    res = cli(*_args(tiny_model, out, 3), cwd=tmp_path, fsize=5_000)  # about two lines
+    res = cli(*_args(tiny_model, out, 2, 1), cwd=tmp_path, fsize=3_500)  # run.json, one line
     line = assert_clean(res.stderr, res.returncode)
     assert "File too large" in line and "run the same command again to resume" in line
     kept = _journal(out)  # every line parses
-    res = cli(*_args(tiny_model, out, 3), cwd=tmp_path)  # the disk has room again
+    res = cli(*_args(tiny_model, out, 2, 1), cwd=tmp_path)  # the disk has room again
     assert res.returncode == 0, res.stderr
-    assert all(e in _journal(out) for e in kept) and len(_journal(out)) == 3
+    assert all(e in _journal(out) for e in kept) and len(_journal(out)) == 2
 
 
 @episodes

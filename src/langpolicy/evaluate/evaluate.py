@@ -524,6 +524,7 @@ def evaluate_seeds(
         elif bar.n < want_total:
             bar.update(1)
 
+    speculate = expert_filter and workers > 1  # in one process, the loop runs what it needs
     try:
         try:
             if tasks is not None:
@@ -537,14 +538,14 @@ def evaluate_seeds(
                         for rec in run_items(items):
                             record(rec)
             else:
-                batch = _next_seeds(done, start, episodes, expert_filter)
+                batch = _next_seeds(done, start, episodes, speculate)
                 if batch:
                     with _runner(settings, workers, local) as run_items:
                         while batch:
                             items = [EpisodeItem(s - start, TaskSpec(s), str(s)) for s in batch]
                             for rec in run_items(items):
                                 record(rec)
-                            batch = _next_seeds(done, start, episodes, expert_filter)
+                            batch = _next_seeds(done, start, episodes, speculate)
         except KeyboardInterrupt:
             bar.close()
             if run_dir is None:
@@ -572,11 +573,11 @@ def evaluate_seeds(
 
 
 def _next_seeds(
-    done: dict[int, dict[str, Any]], start: int, episodes: int, expert_filter: bool
+    done: dict[int, dict[str, Any]], start: int, episodes: int, speculate: bool
 ) -> list[int]:
     """The seeds still to run: those that may be among the first `episodes` kept ones (and,
-    with the filter, a few more in case some are skipped); [] once the first `episodes`
-    kept seeds and every seed before them are done."""
+    with `speculate`, a few more in case some are skipped, for idle workers); [] once the
+    first `episodes` kept seeds and every seed before them are done."""
     missing: list[int] = []
     kept, seed = 0, start
     while kept + len(missing) < episodes:
@@ -588,7 +589,7 @@ def _next_seeds(
         seed += 1
     if not missing:
         return []
-    extra = len(missing) // 20 + 1 if expert_filter else 0
+    extra = len(missing) // 20 + 1 if speculate else 0
     more: list[int] = []
     while len(more) < extra:
         if seed - start not in done:
