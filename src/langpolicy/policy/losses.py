@@ -40,8 +40,8 @@ def attention_loss(logits: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
     """L_a: cross-entropy of the attention over candidates (B, C) against the target slot
     (B,); samples whose target no candidate matched (label < 0) are masked."""
     valid = label >= 0
-    if not bool(valid.any()):
-        return logits.sum() * 0.0
+    if not bool(valid.any()):  # zero, still on the graph; padded slots hold -inf (-inf * 0: NaN)
+        return logits.masked_fill(~torch.isfinite(logits), 0.0).sum() * 0.0
     safe = logits[valid].masked_fill(torch.isinf(logits[valid]), -1e9)
     return F.cross_entropy(safe, label[valid])
 
