@@ -32,7 +32,7 @@ declare -A TESTS=(
   [data/shards.py]="tests/data/test_shards.py tests/data/test_roundtrip_properties.py"
   [perception/detection.py]="tests/perception/test_detection.py tests/perception/test_matching_properties.py"
   [policy/primitives.py]="tests/policy/test_primitives.py"
-  [policy/losses.py]="tests/policy/test_model.py tests/policy/test_variants.py"
+  [policy/losses.py]="tests/policy/test_losses.py"
   [grounding/*]="tests/grounding"
 )
 ORDER=(evaluate/metrics.py evaluate/runner.py sim/success.py lang/describe.py lang/tokenize.py
