@@ -8,8 +8,9 @@ For each test scene (seeds from 1,000,000) the first camera image goes through p
   (`describe_no_match`); detected when grounded "no_match";
 - ambiguous: a description that fits two or more cups / bowls (`describe_ambiguous`, where
   the scene allows one); detected when grounded "ambiguous".
-`ground_ms` times perception (detector inference, the render excluded) + parsing +
-matching per sentence, on one thread.
+`ground_ms` times the detector's inference on the image + parsing + matching per
+sentence, on one thread (the render, and the simulator's truth that names the ids, are
+not timed).
 
 Prints a table, writes benchmarks/results/grounding_eval.json, ends with `name: value` lines.
 """
@@ -65,9 +66,14 @@ def run(scenes: int, perception_name: str, heldout: bool, grounder_path: str | N
         env.reset(options={"scene": scene})
         image = env.render()
         perception = make_perception(perception_name, stream(seed, STREAM_EVAL_ORDER))
+        # the ids come from matching boxes to the simulator's truth (a segmentation render):
+        # evaluation's bookkeeping, not part of what a robot runs, so it is not timed
+        slots = perception.candidates(env, image, "")
+        detector = getattr(perception, "detector", None)
         for case in _cases(scene, heldout):
             t0 = time.perf_counter()
-            slots = perception.candidates(env, image, "")
+            if detector is not None:
+                detector.detect(image)
             seen = seen_from_slots(slots.ids, slots.features, slots.mask)
             g = ground(grounder.parse(case["text"]), case["subtask"], seen)
             times.append(time.perf_counter() - t0)

@@ -48,6 +48,21 @@ def _minilm() -> tuple[Any, Any]:
     return tokenizer, model
 
 
+@functools.lru_cache(maxsize=2)
+def _minilm_upto(layer: int) -> Any:
+    """MiniLM cut after transformer layer `layer`: the layers above it are never run."""
+    import copy
+
+    _, model = _minilm()
+    if layer == len(model.encoder.layer):
+        return model
+    cut = copy.deepcopy(model)
+    cut.encoder.layer = cut.encoder.layer[:layer]
+    cut.config.num_hidden_layers = layer
+    cut.eval()
+    return cut
+
+
 def minilm_word_vectors(words: Sequence[str], batch_size: int = 256, layer: int = 6) -> np.ndarray:
     """One 384-d vector per word: the output of MiniLM's transformer layer `layer` (1..6)
     for the word alone, averaged over its subword tokens (the [CLS] and [SEP] outputs
@@ -82,10 +97,11 @@ def minilm_token_states(texts: Sequence[str], layer: int = 6) -> tuple[np.ndarra
 
     if not 1 <= layer <= 6:
         raise InvalidInputError(f"MiniLM layer must be in 1..6, got {layer}")
-    tokenizer, model = _minilm()
+    tokenizer, _ = _minilm()
+    model = _minilm_upto(layer)
     enc = tokenizer(list(texts), return_tensors="pt", padding=True, truncation=True, max_length=64)
     with torch.no_grad():
-        hidden = model(**enc, output_hidden_states=True).hidden_states[layer]  # (N, L, 384)
+        hidden = model(**enc).last_hidden_state  # (N, L, 384): layer `layer`'s output
     mask = enc["attention_mask"].clone().bool()
     mask[:, 0] = False  # [CLS]
     lengths = enc["attention_mask"].sum(dim=1)
