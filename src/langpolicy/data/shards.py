@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import errno
 import hashlib
-import io
 import os
 import uuid
 from collections.abc import Callable, Sequence
@@ -118,19 +117,21 @@ def _put(f: h5py.File, key: str, arr: np.ndarray, kind: Kind) -> None:
 
 
 def _build(attrs: dict[str, Any], cols: dict[str, tuple[np.ndarray, Kind]]) -> bytes:
-    """The chunk file's bytes, built in memory: HDF5 never writes to the disk itself, so a
-    full disk (ENOSPC, EFBIG) fails one plain write, not the HDF5 library half way (which
-    left h5py errors and, at exit, a segfault)."""
-    buf = io.BytesIO()
-    with h5py.File(buf, "w", libver="latest") as f:
+    """The chunk file's bytes, built in memory (HDF5's core driver, no backing file): HDF5
+    never writes to the disk itself, so a full disk (ENOSPC, EFBIG) fails one plain write,
+    not the HDF5 library half way (which left h5py errors and, at exit, a segfault); and no
+    Python callback runs inside HDF5, where a Ctrl-C would turn into an HDF5 error."""
+    name = f"chunk-{uuid.uuid4().hex}.h5"
+    with h5py.File(name, "w", libver="latest", driver="core", backing_store=False) as f:
         for key, value in attrs.items():
             f.attrs[key] = value
         for key, (arr, kind) in cols.items():
             _put(f, key, arr, kind)
-    with h5py.File(buf, "r+") as f:  # the checksum is taken from what was written
-        f.attrs[S.ATTR_DIGEST] = content_digest(f)
+        f.flush()
+        f.attrs[S.ATTR_DIGEST] = content_digest(f)  # taken from what was written
         f.attrs[S.ATTR_COMPLETE] = True
-    return buf.getvalue()
+        f.flush()
+        return bytes(f.id.get_file_image())
 
 
 def _fill(path: Path, attrs: dict[str, Any], cols: dict[str, tuple[np.ndarray, Kind]]) -> None:
