@@ -255,16 +255,16 @@ def test_the_checksum_is_the_documented_sha256(tmp_path: Path) -> None:
         f.attrs["a"] = "one"
         f.attrs["content_sha256"] = "ignored"
         f.attrs["complete"] = "ignored"
-        f.create_dataset("g/text", data=np.array(["hi", "héllo"], dtype=object),
+        f.create_dataset("g/text", data=np.array([["hi", "héllo"]], dtype=object),
                          dtype=h5py.string_dtype())  # fmt: skip
-        blob = f.create_dataset("g/blob", (2,), dtype=h5py.vlen_dtype(np.uint8))
-        blob[0], blob[1] = np.array([1, 2, 3], dtype=np.uint8), np.array([], dtype=np.uint8)
+        blob = f.create_dataset("g/blob", (1, 2), dtype=h5py.vlen_dtype(np.uint8))
+        blob[0, 0], blob[0, 1] = np.array([1, 2, 3], dtype=np.uint8), np.array([], np.uint8)
         f.create_dataset("n", data=np.array([[1, 2], [3, 4]], dtype="<i2"))
     h = hashlib.sha256()
     h.update(b"a='one';b='two';")
-    h.update(b"g/blob:(2,):|O;" + (3).to_bytes(8, "little") + b"\x01\x02\x03")
+    h.update(b"g/blob:(1, 2):|O;" + (3).to_bytes(8, "little") + b"\x01\x02\x03")
     h.update((0).to_bytes(8, "little"))
-    h.update(b"g/text:(2,):|O;" + (2).to_bytes(8, "little") + b"hi")
+    h.update(b"g/text:(1, 2):|O;" + (2).to_bytes(8, "little") + b"hi")
     h.update(len("héllo".encode()).to_bytes(8, "little") + "héllo".encode())
     h.update(b"n:(2, 2):<i2;" + b"\x01\x00\x02\x00\x03\x00\x04\x00")
     with h5py.File(path, "r") as f:
@@ -277,6 +277,7 @@ def test_the_checksum_is_the_documented_sha256(tmp_path: Path) -> None:
         (OSError(errno.EFBIG, "File too large"), "(EFBIG: File too large)", True),
         (OSError(errno.EACCES, "Permission denied"), "(EACCES: Permission denied)", False),
         (OSError("no errno at all"), "(OSError: no errno at all)", False),
+        (OSError(9999, "an errno without a name"), "(OSError: an errno without a name)", False),
     ],
 )
 def test_write_errors_say_why_and_whether_the_disk_is_full(
@@ -291,6 +292,6 @@ def test_write_errors_say_why_and_whether_the_disk_is_full(
         _write(path)
     text = str(info.value)
     assert f"writing {path} failed {says}" in text
-    assert ("the disk is full" in text) is full
+    assert text.endswith("; the disk is full or a file-size limit was hit") is full
     assert info.value.errno == (err.errno or 0)
     assert list(tmp_path.iterdir()) == []
