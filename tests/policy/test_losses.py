@@ -96,3 +96,22 @@ def test_a_batch_whose_targets_no_candidate_matched_trains_on_the_other_losses()
     zero = attention_loss(logits, torch.tensor([-1]))
     zero.backward()
     assert zero.item() == 0.0 and logits.grad is not None and logits.grad.tolist() == [[0.0, 0.0]]
+
+
+def test_masked_mse_of_the_difference_in_the_predictions_dtype() -> None:
+    pred = torch.tensor([[1.0, 2.0]])
+    target = torch.tensor([[3.0, -1.0]])  # errors 2 and 3
+    mask = torch.tensor([True])
+    assert masked_mse(pred, target, mask).item() == pytest.approx((4 + 9) / 2)
+    weights = torch.tensor([2.0], dtype=torch.float64)
+    out = masked_mse(pred, target, weights)
+    assert out.dtype == torch.float32 and out.item() == pytest.approx((4 + 9) / 2)
+
+
+def test_loss_steps_come_from_the_given_generator_and_differ_between_sequences() -> None:
+    length = torch.tensor([50, 50, 50])
+    a = sample_loss_steps(length, 8, torch.Generator().manual_seed(3))
+    torch.manual_seed(123)  # the global generator is not the one used
+    b = sample_loss_steps(length, 8, torch.Generator().manual_seed(3))
+    assert torch.equal(a, b)
+    assert not torch.equal(a[0], a[1]) and not torch.equal(a[1], a[2])  # a draw per sequence
