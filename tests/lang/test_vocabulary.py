@@ -59,11 +59,23 @@ def test_synonym_classes_are_at_least_as_rich_as_the_papers() -> None:
     assert all(len(c.words) >= 3 for c in QUANTITY_WORDS.values())
 
 
-def test_every_class_has_one_heldout_word_apart_from_its_training_words() -> None:
+def test_every_class_has_heldout_words_apart_from_its_training_words() -> None:
     for cls in SYNONYM_CLASSES:
-        assert cls.heldout not in cls.words
-        assert cls.all_words == (*cls.words, cls.heldout)
-    assert len(HELDOUT_WORDS) == len(SYNONYM_CLASSES) == len(set(HELDOUT_WORDS))
+        assert not set(cls.heldout_words) & set(cls.words)
+        assert cls.all_words == (*cls.words, cls.heldout, *cls.more_heldout)
+    # the quantity classes hold three held-out phrases each, every other class one
+    assert [len(c.heldout_words) for c in SYNONYM_CLASSES].count(3) == 2
+    assert len(HELDOUT_WORDS) == len(SYNONYM_CLASSES) + 4 == len(set(HELDOUT_WORDS))
+
+
+def test_a_class_with_one_heldout_word_draws_nothing_for_it() -> None:
+    rng = np.random.default_rng(0)
+    before = rng.bit_generator.state
+    assert PICK_VERBS.choose(rng, heldout=True) == "snatch"
+    assert rng.bit_generator.state == before
+    some = QUANTITY_WORDS["some"]
+    drawn = {some.choose(np.random.default_rng(k), heldout=True) for k in range(40)}
+    assert drawn == {"a dash", "a splash", "a fraction"}
 
 
 def test_words_are_lowercase_letters_and_spaces_only() -> None:
