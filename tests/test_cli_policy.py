@@ -56,8 +56,12 @@ def test_run_writes_film_plots_and_summary(
     pick_line = next(line for line in out if line.startswith("pick:"))
     assert summary["attended"]["pick"] in pick_line
     assert any(line.startswith("pour:") for line in out)
-    verdict = next(line for line in out if line.startswith("pick ") and "pour" in line)
-    assert "succeeded" not in verdict and verdict.count("failed") == 2
+    # judged against the sentences: the green cup and the large yellow bowl they name
+    assert "pick failed: cup-green not held" in out
+    assert (
+        "pour failed: 0/24 particles into bowl-large-square-yellow; poured 0% of the cup "
+        "('all' asked: does not fit)"
+    ) in out
     assert out[-1].startswith("wrote ")
     assert str(tmp_path / "attention.png") in out[-1] and str(tmp_path / "episode.mp4") in out[-1]
 
