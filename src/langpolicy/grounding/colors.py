@@ -10,9 +10,11 @@ CSS's 148 (`CSS4_COLORS`), and compared with the tabletop's own colours
     dE(c1, c2) = || Lab(c1) - Lab(c2) ||          (CIE76)
 
 The nearest tabletop colour wins; a colour with chroma below `ACHROMATIC_CHROMA` (black,
-white, greys) is "other", since every tabletop colour is saturated. CIE76 was chosen over
-a hue-angle rule on the generator's training colour words found in the survey: it names
-all of them right, the hue rule puts "rose" and "pinkish" with red.
+white, greys) is "other", since every tabletop colour is saturated. Of the 47 training
+colour words of the parser found in the survey, CIE76 puts 45 with their own colour ("light
+blue" and "sky blue" land nearer the tabletop's pink, which is lighter than its blue); a
+hue-angle rule put "rose" and "pinkish" with red. Only words outside the parser's corpus
+are read this way.
 """
 
 from __future__ import annotations
