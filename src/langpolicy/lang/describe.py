@@ -187,9 +187,7 @@ def describe_pick(
     """
     target = _resolve(objects, cup_id, "cup")
     features = minimal_features(objects, cup_id, rng)
-    template = _choice(rng, PICK_TEMPLATES)
-    classes = {"verb": PICK_VERBS, "noun": CUP_NOUNS, **_feature_classes(target, features)}
-    text = _compose(template, "cup_phrase", classes, features, rng, heldout)
+    text = _sentence("cup", target, features, None, rng, heldout)
     return Description(text, target.id, feature_set_name(features), None)
 
 
@@ -208,15 +206,7 @@ def describe_pour(
         raise unknown("quantity", quantity, QUANTITIES)
     target = _resolve(objects, bowl_id, "bowl")
     features = minimal_features(objects, bowl_id, rng)
-    template = _choice(rng, pour_templates(quantity))
-    classes = {
-        "verb": POUR_VERBS,
-        "quantity": quantity_words(quantity),
-        "cup_noun": CUP_NOUNS,
-        "noun": BOWL_NOUNS,
-        **_feature_classes(target, features),
-    }
-    text = _compose(template, "bowl_phrase", classes, features, rng, heldout)
+    text = _sentence("bowl", target, features, quantity, rng, heldout)
     return Description(text, target.id, feature_set_name(features), quantity)
 
 
