@@ -371,3 +371,30 @@ def test_duplicated_target_and_non_object_entries_are_rejected() -> None:
         describe_pick(objs("cup-red", "cup-red"), "cup-red", rng())
     with pytest.raises(InvalidInputError, match="ObjectClass"):
         describe_pick(["cup-red"], "cup-red", rng())  # type: ignore[list-item]
+
+
+def test_error_messages_name_what_was_asked_and_what_there_is() -> None:
+    with pytest.raises(InvalidInputError, match=r"^unknown feature 'weight'; valid: 'color', "):
+        feature_set_name(["color", "weight"])
+    with pytest.raises(InvalidInputError, match=r"^feature set \['color', 'color'\] repeats"):
+        feature_set_name(["color", "color"])
+    with pytest.raises(InvalidInputError, match=r"^unknown cup id 'cup-x'; valid: 'cup-red', "):
+        describe_pick(SCENE, "cup-x", rng())
+    with pytest.raises(InvalidInputError, match=r"^unknown quantity 'half'; valid: 'some', "):
+        describe_pour(SCENE, "bowl-small-round-red", "half", rng())  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError, match=r"present: none$"):
+        describe_pick([], "cup-red", rng())
+    scene = objs("cup-red", "cup-green", "bowl-small-round-red")
+    with pytest.raises(InvalidInputError, match=r"present: 'cup-red', 'cup-green', 'bowl-small"):
+        describe_pick(scene, "cup-blue", rng())
+
+
+def test_descriptions_leave_heldout_words_out_by_default() -> None:
+    scene = objs("cup-red", "cup-green", "bowl-small-round-red", "bowl-large-square-red")
+    g = rng(5)
+    for _ in range(200):
+        for d in (
+            describe_pick(scene, "cup-green", g),
+            describe_pour(scene, "bowl-large-square-red", "some", g),
+        ):
+            assert not [w for w in HELDOUT_WORDS if contains(d.text, w)], d.text
