@@ -27,7 +27,7 @@ declare -A TESTS=(
   [evaluate/metrics.py]="tests/evaluate/test_metrics.py tests/evaluate/test_metrics_properties.py"
   [evaluate/runner.py]="tests/evaluate/test_runner.py"
   [sim/success.py]="tests/sim/test_success.py"
-  [lang/describe.py]="tests/lang/test_describe.py tests/lang/test_properties.py"
+  [lang/describe.py]="tests/lang/test_describe.py tests/lang/test_properties.py tests/grounding/test_resolve.py"
   [lang/tokenize.py]="tests/lang/test_tokenize.py tests/lang/test_properties.py"
   [data/shards.py]="tests/data/test_shards.py tests/data/test_roundtrip_properties.py"
   [perception/detection.py]="tests/perception/test_detection.py tests/perception/test_matching_properties.py"
@@ -61,9 +61,9 @@ for module in "${modules[@]}"; do
   fi
   name=${module//\//.}
   name=${name//\*/all}
-  # shellcheck disable=SC2206
-  test_paths=($tests)
-  if ! compgen -G "src/langpolicy/$module" >/dev/null || [ ! -e "${test_paths[0]}" ]; then
+  test_paths=()
+  for t in $tests; do [ -e "$t" ] && test_paths+=("$t"); done  # those present in this checkout
+  if ! compgen -G "src/langpolicy/$module" >/dev/null || [ ${#test_paths[@]} -eq 0 ]; then
     echo "$module: not here (module or tests missing), skipped"
     echo "| $module | not run: module or its tests missing | | | | | | | |" >> "$summary.new"
     continue
