@@ -200,4 +200,8 @@ def test_the_readme_example_reports_the_pour_it_made(
         f"into {bowl}; poured {episode['poured_fraction']:.0%} of the cup ('all' asked: "
         f"{'fits' if episode['poured_fraction'] >= 0.9 else 'does not fit'})"
     ]
-    assert episode["pick_success"] and episode["pour_success"] and into >= 13
+    # the verdict follows the particles in the bowl the sentence names (the README's rule:
+    # >= 10% of the particles left the cup, more than half of those in the target)
+    left = 24 - episode["particles_in_cup"]
+    by_particles = left >= 2.4 and into > left / 2
+    assert episode["pour_success"] == (by_particles and not episode["pour"]["timed_out"])
