@@ -295,3 +295,23 @@ def test_write_errors_say_why_and_whether_the_disk_is_full(
     assert text.endswith("; the disk is full or a file-size limit was hit") is full
     assert info.value.errno == (err.errno or 0)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_hdf5_writes_nothing_to_the_disk_itself(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The chunk is built in memory (no backing file, which a full disk would break half way):
+    nothing appears in the working directory, only the chunk where it was asked for."""
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
+    _write(tmp_path / "chunk-000000.h5")
+    assert list(cwd.iterdir()) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["chunk-000000.h5", "cwd"]
+
+
+def test_a_chunk_without_the_heldout_attribute_is_a_training_chunk(tmp_path: Path) -> None:
+    path = tmp_path / "chunk-000000.h5"
+    _write(path)
+    _edit_attrs(path, heldout_words=None)
+    assert read_chunk_info(path).heldout_words is False
