@@ -11,6 +11,8 @@ from langpolicy.evaluate.metrics import quantity_matches, rate, summarize, wilso
 
 from .test_metrics import episode
 
+fractions = st.floats(0.0, 1.0, allow_nan=False, allow_subnormal=False)
+
 PROPERTY = settings(max_examples=60, deadline=None, derandomize=True, database=None)
 
 outcomes = st.lists(
@@ -77,7 +79,8 @@ def test_rate_counts_the_true_flags(flags: list[bool]) -> None:
 
 
 @PROPERTY
-@given(st.sampled_from(["some", "all"]), st.floats(0.0, 1.0, allow_nan=False))
+# no subnormals: a library loaded by other tests may switch them off (flush-to-zero)
+@given(st.sampled_from(["some", "all"]), fractions)
 def test_quantity_rule_is_the_documented_interval(quantity: str, fraction: float) -> None:
     want = 0.125 <= fraction <= 0.70 if quantity == "some" else fraction >= 0.90
     assert quantity_matches(quantity, fraction) is want
