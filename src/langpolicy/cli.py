@@ -139,6 +139,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         tasks=tasks,
         video_dir=Path(args.out) / "videos" if args.video else None,
         out=args.out,
+        grounding=args.grounding,
     )
     print_table(result["metrics"])
     return 0
@@ -283,6 +284,14 @@ def build_parser() -> argparse.ArgumentParser:
         "(replaces --seed and --episodes)",
     )
     p.add_argument("--video", action="store_true", help="write DIR/videos/<episode>.mp4")
+    p.add_argument(
+        "--grounding",
+        choices=("instruction", "check", "off"),
+        default="instruction",
+        help="instruction (default): refuse sentences that fit no object or several, the "
+        "policy reads the grounded target's description; check: refuse, the policy reads "
+        "the sentence; off: no grounding (the paper's protocol)",
+    )
     p.add_argument(
         "--validation",
         action="store_true",

@@ -177,6 +177,15 @@ def test_evaluate_counts_a_refused_episode_as_a_failure(tiny: Path, tmp_path: Pa
         ("ambiguous", "ok"),
     ]
     assert all(e["status"] == "refused" for e in episodes)
+    # the paper's protocol grounds nothing: the same episodes run
+    off = tmp_path / "eval-off"
+    argv[argv.index(str(out))] = str(off)
+    assert main([*argv, "--grounding", "off"]) == 0
+    metrics = json.loads((off / "metrics.json").read_text())
+    assert metrics["refused"] == {"no_match": 0, "ambiguous": 0, "n": 0}
+    lines = [json.loads(x) for x in (off / "episodes.jsonl").read_text().splitlines()]
+    assert [e["pick_grounding"] for e in lines] == [None, None, None]
+    assert all(e["pick"]["steps"] > 0 for e in lines)
 
 
 def test_the_readme_example_reports_the_pour_it_made(

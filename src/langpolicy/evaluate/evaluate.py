@@ -51,8 +51,14 @@ class EvalSettings:
     expert: bool = True
     """Run the expert's demonstration of each task (MAE, GT mode) even without the filter."""
     video_dir: str | None = None
+    grounding: str = "instruction"
+    """RunnerConfig.grounding: "instruction" (the default), "check" or "off"."""
 
     def __post_init__(self) -> None:
+        from langpolicy.evaluate.runner import GROUNDING_MODES
+
+        if self.grounding not in GROUNDING_MODES:
+            raise unknown("grounding mode", self.grounding, GROUNDING_MODES)
         if self.mode not in MODES:
             raise unknown("mode", self.mode, MODES)
         if self.mode == "gt" and not self.expert_filter:
@@ -87,6 +93,7 @@ class _Evaluator:
             max_pour_steps=int(extra.get("max_pour_steps", 320)),
             lighting="heldout" if settings.illumination else None,
             push=Push() if settings.push else None,
+            grounding=settings.grounding,  # type: ignore[arg-type]
         )
         self._check_grounder()
 
@@ -202,6 +209,8 @@ FLAGS: Final[dict[str, str]] = {
     "seed": "--seed",
     "episodes": "--episodes",
     "tasks": "--tasks (the episodes it gives)",
+    "grounding": "--grounding",
+    "grounder_sha256": "the grounder (the shipped file's contents)",
 }
 
 
@@ -252,7 +261,15 @@ def run_arguments(
         "seed": None if tasks is not None else start,
         "episodes": None if tasks is not None else episodes,
         "tasks": task_digest,
+        "grounding": settings.grounding,
+        "grounder_sha256": None if settings.grounding == "off" else _grounder_sha256(),
     }
+
+
+def _grounder_sha256() -> str:
+    from langpolicy.grounding.parser import SHIPPED_GROUNDER
+
+    return _sha256(SHIPPED_GROUNDER)
 
 
 def check_out_dir(out: str | Path) -> Path:
@@ -464,6 +481,7 @@ def evaluate_seeds(
     video_dir: str | Path | None = None,
     progress: bool = True,
     out: str | Path | None = None,
+    grounding: str = "instruction",
 ) -> dict[str, Any]:
     """Episodes on the first `episodes` seeds from `start` whose expert demonstration
     succeeds (skipped seeds are counted), or on the given `tasks` (one episode each, the
@@ -487,6 +505,7 @@ def evaluate_seeds(
         expert_filter,
         expert,
         None if video_dir is None else str(video_dir),
+        grounding,
     )
     if workers < 1 or episodes < 1:
         raise InvalidInputError(f"workers and episodes must be >= 1, got {workers}, {episodes}")
