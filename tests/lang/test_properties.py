@@ -85,3 +85,35 @@ def test_every_description_resolves_to_its_target_alone(
         assert _resolve(d.text, objects, o.kind) == [o.id], d.text
         found = [w for w in HELDOUT_WORDS if _contains(d.text, w)]
         assert bool(found) is heldout, (d.text, found)  # training sentences: none at all
+
+
+@PROPERTY
+@given(
+    scenes,
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["cup", "bowl"]),
+    st.booleans(),
+    st.sampled_from(["some", "all"]),
+)
+def test_unresolvable_descriptions_fit_no_object_or_several(
+    objects: list[ObjectClass], seed: int, kind: str, heldout: bool, quantity: str
+) -> None:
+    from langpolicy.lang.describe import describe_ambiguous, describe_no_match
+    from langpolicy.sim.objects import BOWL_CLASSES, CUP_CLASSES
+
+    rng = np.random.default_rng(seed)
+    of_kind = [o for o in objects if o.kind == kind]
+    d = describe_no_match(objects, kind, rng, quantity, heldout)  # type: ignore[arg-type]
+    every_class_present = len(of_kind) == len(CUP_CLASSES if kind == "cup" else BOWL_CLASSES)
+    assert (d is None) is every_class_present
+    if d is not None:
+        assert (d.status, d.kind, d.matches) == ("no_match", kind, ())
+        assert _resolve(d.text, objects, kind) == [], d.text  # names an absent object
+        assert d.quantity == (quantity if kind == "bowl" else None)
+        assert bool([w for w in HELDOUT_WORDS if _contains(d.text, w)]) is heldout
+    a = describe_ambiguous(objects, kind, rng, quantity, heldout)  # type: ignore[arg-type]
+    assert (a is None) is (len(of_kind) < 2)  # two objects of a kind share "the cup"/"the bowl"
+    if a is not None:
+        assert (a.status, a.kind) == ("ambiguous", kind) and len(a.matches) >= 2
+        assert list(a.matches) == _resolve(a.text, objects, kind), a.text  # in scene order
+        assert a.quantity == (quantity if kind == "bowl" else None)
