@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
@@ -84,3 +85,14 @@ def test_disabling_the_kernel_by_environment_falls_back(monkeypatch: pytest.Monk
     finally:
         monkeypatch.delenv(gru_native.DISABLE_ENV)
         gru_native.kernel.cache_clear()
+
+
+def test_loading_the_kernel_leaves_the_process_floating_point_mode_alone() -> None:
+    """-ffast-math at the link step would switch the whole process to flush-to-zero."""
+    from langpolicy.policy.gru_native import kernel
+
+    if kernel() is None:
+        pytest.skip("no C compiler")
+    tiny = np.finfo(np.float32).tiny
+    assert np.float32(tiny) / np.float32(2) > 0  # a subnormal survives
+    assert np.nextafter(np.float64(0), np.float64(1)) > 0

@@ -16,8 +16,12 @@ from functools import cache
 from importlib import resources
 from pathlib import Path
 
-FLAGS = ("-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-fPIC", "-shared")
-"""-ffast-math with -fopenmp-simd lets gcc call glibc's vector expf (libmvec)."""
+FLAGS = ("-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-fPIC")
+"""Compile flags: -ffast-math with -fopenmp-simd lets gcc call glibc's vector expf (libmvec)."""
+LINK_FLAGS = ("-shared",)
+"""Link flags, apart from FLAGS: -ffast-math at the link step would add crtfastmath.o, whose
+constructor switches the whole process to flush-to-zero when the library is loaded (every
+subnormal float of numpy, torch and MuJoCo becomes 0)."""
 DISABLE_ENV = "LANGPOLICY_NATIVE"
 """Set to 0 to use the pure-PyTorch recurrence."""
 CACHE_ENV = "LANGPOLICY_CACHE_DIR"
@@ -44,7 +48,12 @@ def _build(source: bytes, compiler: str) -> Path:
     ).stdout
     key = hashlib.sha256(
         b"\0".join(
-            [source, " ".join(FLAGS).encode(), version.encode(), platform.machine().encode()]
+            [
+                source,
+                " ".join((*FLAGS, "|", *LINK_FLAGS)).encode(),
+                version.encode(),
+                platform.machine().encode(),
+            ]
         )
     ).hexdigest()[:16]
     target = cache_dir() / f"gru_kernel-{key}.so"
@@ -54,15 +63,16 @@ def _build(source: bytes, compiler: str) -> Path:
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
         src = Path(tmp) / "gru_kernel.c"
         src.write_bytes(source)
-        lib = Path(tmp) / "gru_kernel.so"
-        done = subprocess.run(
-            [compiler, *FLAGS, "-o", str(lib), str(src), "-lm", *_vector_maths(compiler)],
-            capture_output=True,
-            text=True,
-            check=False,
-        )
-        if done.returncode != 0:
-            raise OSError(f"{compiler} failed on gru_kernel.c: {done.stderr.strip()[-2000:]}")
+        obj, lib = Path(tmp) / "gru_kernel.o", Path(tmp) / "gru_kernel.so"
+        for cmd in (
+            [compiler, *FLAGS, "-c", "-o", str(obj), str(src)],
+            [compiler, *LINK_FLAGS, "-o", str(lib), str(obj), "-lm", *_vector_maths(compiler)],
+        ):
+            done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            if done.returncode != 0:
+                raise OSError(
+                    f"{compiler} failed on gru_kernel.c: {done.stderr.strip()[-2000:]}"
+                )
         os.replace(lib, target)  # concurrent builders each write a whole file
     return target
 
