@@ -398,3 +398,25 @@ def test_descriptions_leave_heldout_words_out_by_default() -> None:
             describe_pour(scene, "bowl-large-square-red", "some", g),
         ):
             assert not [w for w in HELDOUT_WORDS if contains(d.text, w)], d.text
+
+
+def test_heldout_fills_and_counts_take_every_heldout_word() -> None:
+    from langpolicy.lang.vocabulary import BOWL_NOUNS, CUP_NOUNS, PICK_VERBS, POUR_VERBS
+
+    fills = pick_fills(include_heldout=True)
+    assert fills["verb"] == frozenset(PICK_VERBS.all_words)
+    total = sum(len(list(render_all(t, fills))) for t in PICK_TEMPLATES)
+    assert count_reachable("pick", include_heldout=True) == total > count_reachable("pick")
+    for q in ("some", "all"):
+        pour = pour_fills(q, include_heldout=True)
+        assert pour["verb"] == frozenset(POUR_VERBS.all_words)
+        assert pour["quantity"] == frozenset(QUANTITY_WORDS[q].all_words)
+        assert pour["cup_noun"] == frozenset(CUP_NOUNS.all_words)
+        assert pour["bowl_phrase"] > pour_fills(q)["bowl_phrase"]
+        held = BOWL_NOUNS.heldout_words[0]
+        assert any(contains(p, held) for p in pour["bowl_phrase"])
+        assert not any(contains(p, held) for p in pour_fills(q)["bowl_phrase"])
+    both = count_reachable("both", include_heldout=True)
+    assert both == count_reachable("pick", True) + count_reachable("pour", True)
+    with pytest.raises(InvalidInputError, match=r"^unknown task 'place'; valid: 'pick', 'pour'"):
+        count_reachable("place")  # type: ignore[arg-type]
