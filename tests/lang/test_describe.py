@@ -420,3 +420,37 @@ def test_heldout_fills_and_counts_take_every_heldout_word() -> None:
     assert both == count_reachable("pick", True) + count_reachable("pour", True)
     with pytest.raises(InvalidInputError, match=r"^unknown task 'place'; valid: 'pick', 'pour'"):
         count_reachable("place")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("scene", "target"),
+    [
+        (("bowl-small-round-red", "bowl-small-round-blue"), "bowl-small-round-red"),  # color
+        (("bowl-small-round-red", "bowl-large-round-red"), "bowl-small-round-red"),  # size
+        (("bowl-small-round-red", "bowl-small-square-red"), "bowl-small-round-red"),  # shape
+    ],
+)
+def test_a_single_feature_is_said_both_before_the_noun_and_in_a_relative_clause(
+    scene: tuple[str, ...], target: str
+) -> None:
+    g = rng(11)
+    texts = [describe_pour(objs(*scene), target, "all", g).text for _ in range(300)]
+    assert any(" that is " in t for t in texts)  # "the bowl that is red"
+    assert any(" that is " not in t for t in texts)  # "the red bowl"
+
+
+def test_shape_with_another_feature_may_follow_in_its_own_clause() -> None:
+    scene = objs("bowl-small-round-red", "bowl-small-square-red", "bowl-large-round-red")
+    g = rng(12)
+    texts = [describe_pour(scene, "bowl-small-round-red", "all", g).text for _ in range(400)]
+    from langpolicy.lang.vocabulary import BOWL_NOUNS
+
+    # size + shape: "the small bowl that is round" besides "the small round bowl"
+    shape_clause = {
+        f"{s} {n} that is {r}"
+        for s in SIZE_WORDS["small"].words
+        for n in BOWL_NOUNS.words
+        for r in SHAPE_WORDS["round"].words
+    }
+    assert any(any(c in t for c in shape_clause) for t in texts)
+    assert any(" that is " not in t for t in texts)
