@@ -119,6 +119,29 @@ class WorkerPool:
         finally:
             signal.signal(signal.SIGINT, old)
         self.closed = False
+        self._interrupted = False
+        self._old_handler = self._catch_ctrl_c()
+
+    def _catch_ctrl_c(self) -> Any:
+        """While the pool is open, Ctrl-C also sets a flag that the wait for results checks:
+        a KeyboardInterrupt raised inside a finalizer (a weakref callback run by the garbage
+        collector) is printed and swallowed by Python, and the run would go on."""
+        previous = signal.getsignal(signal.SIGINT)
+        if previous == signal.SIG_IGN:
+            return None
+
+        def on_ctrl_c(signum: int, frame: Any) -> None:
+            self._interrupted = True
+            if callable(previous):
+                previous(signum, frame)
+            else:
+                raise KeyboardInterrupt
+
+        try:
+            signal.signal(signal.SIGINT, on_ctrl_c)
+        except ValueError:  # not the main thread: Ctrl-C does not reach this pool
+            return None
+        return previous
 
     @property
     def busy(self) -> int:
@@ -134,6 +157,8 @@ class WorkerPool:
         if not self._running:
             raise WorkerError(f"no {self.what} item is running")
         while True:
+            if self._interrupted:
+                raise KeyboardInterrupt  # also one that a finalizer swallowed
             try:
                 kind, pid, key, value = self._results.get(timeout=POLL_S)
             except queue.Empty:
@@ -194,6 +219,9 @@ class WorkerPool:
         if self.closed:
             return
         self.closed = True
+        if self._old_handler is not None:
+            with contextlib.suppress(ValueError):
+                signal.signal(signal.SIGINT, self._old_handler)
         alive = [p for p in self.procs if p.is_alive()]
         if self._running:  # unfinished work: do not wait for it
             for p in alive:
