@@ -9,9 +9,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from langpolicy.lang.describe import describe_pick, describe_pour
+from langpolicy.lang.describe import FEATURE_SET_NAMES, describe_pick, describe_pour
 from langpolicy.lang.tokenize import tokenize
-from langpolicy.lang.vocabulary import FEATURE_WORDS, HELDOUT_WORDS
+from langpolicy.lang.vocabulary import FEATURE_WORDS, HELDOUT_WORDS, QUANTITY_WORDS
 from langpolicy.sim.objects import OBJECT_CLASSES, ObjectClass
 
 PROPERTY = settings(max_examples=80, deadline=None, derandomize=True, database=None)
@@ -87,6 +87,12 @@ def test_every_description_resolves_to_its_target_alone(
         assert bool(found) is heldout, (d.text, found)  # training sentences: none at all
 
 
+def _says_quantity(text: str, quantity: str) -> bool:
+    """A word of the quantity's class is in the sentence ("all" may also be template text)."""
+    words = QUANTITY_WORDS[quantity].all_words
+    return any(_contains(text, w) for w in words) or (quantity == "all" and "all" in text.split())
+
+
 @PROPERTY
 @given(
     scenes,
@@ -110,10 +116,15 @@ def test_unresolvable_descriptions_fit_no_object_or_several(
         assert (d.status, d.kind, d.matches) == ("no_match", kind, ())
         assert _resolve(d.text, objects, kind) == [], d.text  # names an absent object
         assert d.quantity == (quantity if kind == "bowl" else None)
+        assert d.features in FEATURE_SET_NAMES
         assert bool([w for w in HELDOUT_WORDS if _contains(d.text, w)]) is heldout
+        assert kind == "cup" or _says_quantity(d.text, quantity)
     a = describe_ambiguous(objects, kind, rng, quantity, heldout)  # type: ignore[arg-type]
     assert (a is None) is (len(of_kind) < 2)  # two objects of a kind share "the cup"/"the bowl"
     if a is not None:
         assert (a.status, a.kind) == ("ambiguous", kind) and len(a.matches) >= 2
         assert list(a.matches) == _resolve(a.text, objects, kind), a.text  # in scene order
         assert a.quantity == (quantity if kind == "bowl" else None)
+        assert a.features in FEATURE_SET_NAMES
+        assert bool([w for w in HELDOUT_WORDS if _contains(a.text, w)]) is heldout
+        assert kind == "cup" or _says_quantity(a.text, quantity)
