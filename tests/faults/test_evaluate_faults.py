@@ -27,9 +27,10 @@ episodes = pytest.mark.skipif(
 
 
 def _args(model: Path, out: Path, episodes: int = 2, workers: int = 2, *extra: str) -> list[str]:
+    # no grounding: the faults are in evaluate's plumbing, and each process would load MiniLM
     return [
         "evaluate", "--model", str(model), "--perception", "oracle", "--out", str(out),
-        "--episodes", str(episodes), "--workers", str(workers), *extra,
+        "--episodes", str(episodes), "--workers", str(workers), "--grounding", "off", *extra,
     ]  # fmt: skip
 
 
@@ -92,7 +93,9 @@ def test_ctrl_c_keeps_what_finished_and_the_rerun_resumes_to_the_same_metrics(
     resumed = _journal(out)
     assert [e["seed"] for e in resumed] == [1_000_000 + i for i in range(3)]
     assert all(e in resumed for e in kept)  # what finished was not run again
-    straight = evaluate_seeds(tiny_model, 1_000_000, 3, perception="oracle", progress=False)
+    straight = evaluate_seeds(
+        tiny_model, 1_000_000, 3, perception="oracle", progress=False, grounding="off"
+    )
     got = json.loads((out / "metrics.json").read_text())
     assert json.dumps(got, sort_keys=True) == json.dumps(
         json.loads(json.dumps(straight["metrics"])), sort_keys=True
