@@ -34,6 +34,8 @@ declare -A TESTS=(
   [policy/primitives.py]="tests/policy/test_primitives.py"
   [policy/losses.py]="tests/policy/test_losses.py"
   [grounding/*]="tests/grounding"
+  [grounding/resolve.py]="tests/grounding/test_resolve.py"
+  [grounding/colors.py]="tests/grounding/test_colors.py"
 )
 ORDER=(evaluate/metrics.py evaluate/runner.py sim/success.py lang/describe.py lang/tokenize.py
        data/shards.py perception/detection.py policy/primitives.py policy/losses.py grounding/*)
