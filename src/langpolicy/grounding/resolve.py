@@ -30,6 +30,8 @@ FIT_THRESHOLD: Final[float] = 0.5
 KIND_OF: Final[dict[str, str]] = {"pick": "cup", "pour": "bowl"}
 """The kind of object each sub-task acts on."""
 STATUSES: Final[tuple[str, ...]] = ("ok", "no_match", "ambiguous")
+INSTRUCTION_QUANTITY: Final[dict[str, str]] = {"some": "some", "all": "everything"}
+"""The training words the instruction uses for each quantity."""
 
 
 @dataclass(frozen=True)
@@ -237,7 +239,7 @@ def canonical_instruction(
     phrase = _phrase(target.cls, mine)
     if subtask == "pick":
         return f"grab {phrase}"
-    return f"pour {'some' if quantity == 'some' else 'everything'} into {phrase}"
+    return f"pour {INSTRUCTION_QUANTITY['some' if quantity == 'some' else 'all']} into {phrase}"
 
 
 def choice_instruction(grounding: Grounding, choice: str, seen: Sequence[Seen]) -> str:
