@@ -123,19 +123,16 @@ class WorkerPool:
         self._old_handler = self._catch_ctrl_c()
 
     def _catch_ctrl_c(self) -> Any:
-        """While the pool is open, Ctrl-C also sets a flag that the wait for results checks:
-        a KeyboardInterrupt raised inside a finalizer (a weakref callback run by the garbage
-        collector) is printed and swallowed by Python, and the run would go on."""
+        """While the pool is open, Ctrl-C only sets a flag, and the wait for results raises
+        KeyboardInterrupt at its next check (every POLL_S): raised by the signal handler
+        itself, it could land inside a finalizer (a weakref callback run by the garbage
+        collector), where Python prints it as "Exception ignored" and swallows it."""
         previous = signal.getsignal(signal.SIGINT)
         if previous == signal.SIG_IGN:
             return None
 
         def on_ctrl_c(signum: int, frame: Any) -> None:
             self._interrupted = True
-            if callable(previous):
-                previous(signum, frame)
-            else:
-                raise KeyboardInterrupt
 
         try:
             signal.signal(signal.SIGINT, on_ctrl_c)
@@ -158,7 +155,8 @@ class WorkerPool:
             raise WorkerError(f"no {self.what} item is running")
         while True:
             if self._interrupted:
-                raise KeyboardInterrupt  # also one that a finalizer swallowed
+                self._interrupted = False
+                raise KeyboardInterrupt
             try:
                 kind, pid, key, value = self._results.get(timeout=POLL_S)
             except queue.Empty:
