@@ -143,3 +143,74 @@ def test_seen_objects_come_from_the_candidate_slots_class_values() -> None:
     ]
     with pytest.raises(InvalidInputError):
         seen_from_slots(ids[:3], features, mask)
+
+
+def test_the_json_answer_holds_every_field_rounded_to_four_places() -> None:
+    b = belief("grab the cup", kind="cup")
+    g = ground(b, "pick", TWO_CUPS)
+    got = g.to_json({"cup-red": 0.123456, "cup-blue": 0.876544})
+    assert got == {
+        "status": "ambiguous",
+        "target": None,
+        "matches": ["cup-red", "cup-blue"],
+        "attention": {"cup-red": 0.1235, "cup-blue": 0.8765},
+        "quantity": None,
+        "message": g.message,
+        "subtask": "pick",
+        "text": "grab the cup",
+        "instruction": None,
+        "fits": {"cup-red": 1.0, "cup-blue": 1.0},
+        "choices": [{"id": c, "phrase": p} for c, p in g.choices],
+        "slots": {"kind": "cup", "color": "none", "size": "none", "shape": "none",
+                  "quantity": "none"},
+    }  # fmt: skip
+    assert g.to_json()["attention"] == {}
+    assert g.belief is b and g.ok is False
+    third = belief(kind="cup", color={"red": 0.333333, "none": 0.0, "blue": 0.666667})
+    assert ground(third, "pick", TWO_CUPS).to_json()["fits"] == {
+        "cup-red": 0.3333,
+        "cup-blue": 0.6667,
+    }
+
+
+def test_matches_are_ordered_by_fit_and_an_ok_answer_offers_no_choices() -> None:
+    b = belief(kind="cup", color={"red": 0.35, "blue": 0.6, "none": 0.05})
+    g = ground(b, "pick", TWO_CUPS)
+    assert g.fits == pytest.approx({"cup-red": 0.4, "cup-blue": 0.65})
+    assert (g.status, g.target, g.choices) == ("ok", "cup-blue", ())
+    both = belief(kind="cup", color={"red": 0.3, "blue": 0.2, "none": 0.5})
+    assert ground(both, "pick", TWO_CUPS).matches == ("cup-red", "cup-blue")  # 0.8 > 0.7
+
+
+def test_a_pours_message_says_the_amount() -> None:
+    some = ground(belief(kind="bowl", color="green", quantity="some"), "pour", TWO_CUPS)
+    assert some.message.startswith("Pouring some into the ")
+    everything = ground(belief(kind="bowl", color="green", quantity="all"), "pour", TWO_CUPS)
+    assert everything.message.startswith("Pouring everything into the ")
+    assert everything.quantity == "all"
+
+
+def test_two_detections_of_one_class_are_named_by_every_feature() -> None:
+    twice = [*seen("cup-red"), Seen("unmatched:bowl-small-round-red", object_class(
+        "bowl-small-round-red")), *seen("bowl-small-round-red")]  # fmt: skip
+    g = ground(belief(kind="bowl"), "pour", twice)
+    assert g.status == "ambiguous"
+    assert [p for _, p in g.choices] == ["the small red round one", "the small red round one"]
+
+
+def test_an_unknown_subtask_is_refused_with_the_valid_ones() -> None:
+    with pytest.raises(InvalidInputError, match=r"unknown sub-task 'push'; valid: 'pick', 'pour'"):
+        ground(belief(kind="cup"), "push", TWO_CUPS)
+
+
+def test_seen_objects_sit_at_their_boxs_horizontal_centre_and_the_last_class_is_reachable() -> None:
+    features = np.zeros((6, 5), dtype=np.float32)
+    features[0] = [1.0, 0.2, 0.1, 0.6, 0.5]  # class value 1.0: the last of the 23 classes
+    mask = np.array([True, False, False, False, False, False])
+    (only,) = seen_from_slots(("x", "", "", "", "", ""), features, mask)
+    assert only.cls.id == "bowl-small-square-pink"  # sim.objects builds it last
+    assert only.x == pytest.approx(0.4)
+    with pytest.raises(InvalidInputError):
+        seen_from_slots(("x",) * 6, features, mask[:5])
+    with pytest.raises(InvalidInputError):
+        seen_from_slots(("x",) * 6, features[:, :, None], mask)
