@@ -58,7 +58,7 @@ class DetectorTrainConfig:
     positive_radius: float = POSITIVE_RADIUS
     """Heatmap positives: the cells within this many cells of an object's centre along both
     axes (targets.POSITIVE_RADIUS); 0 gives the centre's cell alone, as the detector shipped
-    before session 9 was trained."""
+    before run4 was trained."""
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
