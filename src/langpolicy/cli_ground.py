@@ -27,19 +27,19 @@ def cmd_ground(args: argparse.Namespace) -> int:
         raise InvalidInputError("give either TEXT with --seed and --subtask, or --tasks FILE")
     if args.text is not None and (args.seed is None or args.subtask is None):
         raise InvalidInputError("TEXT needs --seed S and --subtask pick|pour")
-    queries = (
-        read_queries(args.tasks)
-        if args.tasks
-        else iter([GroundQuery(args.seed, args.subtask, args.text)])
-    )
     from langpolicy.cli import _model
 
+    # the whole file is read and checked before the policy loads or anything is written
+    queries = (
+        list(read_queries(args.tasks))
+        if args.tasks
+        else [GroundQuery(args.seed, args.subtask, args.text)]
+    )
     policy = load_policy(_model(args.model)) if not args.no_attention else None
     service = GroundService(args.perception, args.detector, policy)
     if args.tasks is None:
-        print(json.dumps(service.ground_json(next(queries)), indent=2))
+        print(json.dumps(service.ground_json(queries[0]), indent=2))
         return 0
-    queries = iter(list(queries))  # the whole file is checked before anything is written
     out = Path(args.out) if args.out else None
     lines = [json.dumps(service.ground_json(q)) for q in queries]
     if out is None:

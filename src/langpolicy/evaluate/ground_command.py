@@ -13,9 +13,10 @@ import numpy as np
 from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.evaluate.perception import make_perception
 from langpolicy.evaluate.runner import STREAM_EVAL_ORDER
-from langpolicy.grounding.parser import Grounder, check_sentence, load_grounder
+from langpolicy.grounding.parser import Grounder, load_grounder
 from langpolicy.grounding.resolve import Grounding, ground, seen_from_slots
 from langpolicy.lang.slots import SUBTASKS
+from langpolicy.lang.tokenize import check_sentence
 from langpolicy.policy.base import PolicyModule
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene

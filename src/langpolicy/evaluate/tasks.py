@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -11,7 +10,7 @@ from typing import Any, Final
 from langpolicy.constants import QUANTITIES
 from langpolicy.errors import InvalidInputError
 from langpolicy.evaluate.runner import generated_descriptions
-from langpolicy.lang.tokenize import tokenize
+from langpolicy.lang.tokenize import check_sentence
 from langpolicy.sim.scene import Scene, sample_scene
 from langpolicy.sim.seeds import validate_seed
 
@@ -40,23 +39,6 @@ class ResolvedTask:
     pour_text: str
     pick_features: str
     pour_features: str
-
-
-def check_sentence(text: str, what: str = "sentence") -> str:
-    """`text`, or InvalidInputError when it holds no word the tokenizer keeps (ASCII letters):
-    an empty sentence, punctuation alone, or a script the tokenizer drops, on which the
-    policy would act as on silence."""
-    if not isinstance(text, str):
-        raise InvalidInputError(f"the {what} must be a string, got {text!r}")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a long sentence is truncated, not refused
-        words = tokenize(text)
-    if not words:
-        raise InvalidInputError(
-            f"the {what} {text!r} holds no word the policy reads (it keeps words of ASCII "
-            "letters); say which object, e.g. 'pick up the green cup'"
-        )
-    return text
 
 
 def resolve(spec: TaskSpec, heldout_words: bool = False, where: str = "") -> ResolvedTask:

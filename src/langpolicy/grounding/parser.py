@@ -30,7 +30,7 @@ from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.grounding.colors import tabletop_color
 from langpolicy.lang.encoders import MINILM_DIM, minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS
-from langpolicy.lang.tokenize import tokenize
+from langpolicy.lang.tokenize import check_sentence, tokenize
 from langpolicy.weights import load_weights, read_meta, save_weights
 
 GROUNDER_VERSION: Final[int] = 1
@@ -153,19 +153,6 @@ class Grounder:
                 if value is not None:
                     return name, value
         return None
-
-
-def check_sentence(text: object) -> str:
-    """`text` if it holds a word the tokenizer keeps; else InvalidInputError."""
-    if not isinstance(text, str):
-        raise InvalidInputError(f"a sentence must be a str, got {type(text).__name__}")
-    if not tokenize(text, max_words=10**6):
-        shown = text if len(text) <= 60 else text[:57] + "..."
-        raise InvalidInputError(
-            f"the sentence {shown!r} holds no English word; say which object, e.g. "
-            "'pick up the red cup'"
-        )
-    return text
 
 
 def _tokens(texts: Sequence[str]) -> list[list[str]]:

@@ -43,3 +43,21 @@ def tokenize(text: str, max_words: int = DEFAULT_MAX_WORDS) -> list[str]:
         )
         words = words[:max_words]
     return words
+
+
+def check_sentence(text: object, what: str = "sentence") -> str:
+    """`text`, or InvalidInputError when it holds no word the tokenizer keeps (ASCII letters):
+    an empty sentence, punctuation alone, or a script the tokenizer drops, on which the
+    policy would act as on silence. `what` names it in the message."""
+    if not isinstance(text, str):
+        raise InvalidInputError(f"the {what} must be a string, got {text!r}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a long sentence is truncated, not refused
+        words = tokenize(text)
+    if not words:
+        shown = text if len(text) <= 60 else text[:57] + "..."
+        raise InvalidInputError(
+            f"the {what} {shown!r} holds no English word the policy reads (it keeps words of "
+            "ASCII letters); say which object, e.g. 'pick up the green cup'"
+        )
+    return text
