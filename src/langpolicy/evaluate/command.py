@@ -19,10 +19,9 @@ from langpolicy.evaluate.runner import (
     Perception,
     RunnerConfig,
     generated_texts,
-    ground_texts,
-    perceive,
     run_episode,
 )
+from langpolicy.evaluate.sentences import ground_texts, perceive
 from langpolicy.grounding.parser import Grounder
 from langpolicy.grounding.resolve import Grounding, Seen, choice_instruction
 from langpolicy.policy.checkpoint import extra_info, load_policy

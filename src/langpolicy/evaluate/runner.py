@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any, Final, Literal, Protocol
 
@@ -22,7 +22,7 @@ from langpolicy.sim.variation import Push
 
 if TYPE_CHECKING:
     from langpolicy.grounding.parser import Grounder
-    from langpolicy.grounding.resolve import Grounding, Seen
+    from langpolicy.grounding.resolve import Grounding
 
 PHI_DONE: Final[float] = 0.95
 """A sub-task ends when the policy's phase reaches this (or at the step limit)."""
@@ -236,38 +236,6 @@ def _hold(
     return state, info, False
 
 
-def perceive(env: TabletopEnv, perception: Perception) -> list[Seen]:
-    """The objects perception reports in the current camera image (no physics step)."""
-    from langpolicy.grounding.resolve import seen_from_slots
-
-    slots = perception.candidates(env, env.render(), "")
-    return seen_from_slots(slots.ids, slots.features, slots.mask)
-
-
-def ground_texts(
-    seen: Sequence[Seen], texts: Mapping[str, str], grounder: Grounder | None = None
-) -> dict[str, Grounding]:
-    """Ground the "pick" and "pour" sentences of `texts` against the seen objects."""
-    from langpolicy.grounding.parser import load_grounder
-    from langpolicy.grounding.resolve import ground
-
-    grounder = grounder or load_grounder()
-    names = [k for k in ("pick", "pour") if texts.get(k)]
-    beliefs = grounder.parse_batch([texts[k] for k in names])
-    return {k: ground(b, k, seen) for k, b in zip(names, beliefs, strict=True)}
-
-
-def ground_episode(
-    env: TabletopEnv,
-    perception: Perception,
-    texts: Mapping[str, str],
-    grounder: Grounder | None = None,
-) -> dict[str, Grounding]:
-    """Ground the pick and pour sentences against the scene as the camera first sees it,
-    with the perception that runs the episode; `env` must be reset. Steps no physics."""
-    return ground_texts(perceive(env, perception), texts, grounder)
-
-
 def _judged_task(scene: Scene, groundings: Mapping[str, Grounding]) -> Scene:
     """The scene with the task its sentences name: each grounded target that is a scene
     object replaces the seed's, and the pour's quantity the seed's."""
@@ -340,6 +308,8 @@ def run_episode(
     reads = dict(texts)
     if cfg.grounding != "off":
         env.reset(options={"scene": scene})
+        from langpolicy.evaluate.sentences import ground_episode
+
         groundings = ground_episode(env, perception, texts, grounder)
         if not all(g.ok for g in groundings.values()) and not force:
             return _refused(scene, texts, groundings, mode)
