@@ -155,7 +155,6 @@ class _Runner:
         self.env: Any = None
         self.pool: WorkerPool | None = None
         if workers > 1:
-            os.environ.setdefault("MUJOCO_GL", "egl")
             self.pool = WorkerPool(
                 workers, _worker_init, (heldout_words,), _worker_run, "generate worker"
             )

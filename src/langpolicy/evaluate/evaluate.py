@@ -180,7 +180,6 @@ def _runner(settings: EvalSettings, workers: int, local: _Evaluator) -> Iterator
     if workers == 1:
         yield lambda items: map(local.run, items)
         return
-    os.environ.setdefault("MUJOCO_GL", "egl")
     with WorkerPool(workers, _init_process, (settings,), _run_item, "evaluation worker") as pool:
         yield lambda items: (rec for _, rec in pool.map_unordered((i.index, i) for i in items))
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
+from langpolicy.sim import mujoco
 from langpolicy.sim.robot import JOINT_HIGH, JOINT_LOW, JOINT_NAMES
 
 

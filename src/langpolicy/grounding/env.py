@@ -15,11 +15,11 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from langpolicy.grounding.parser import Grounder, load_grounder
 from langpolicy.grounding.resolve import Grounding, Seen, ground, seen_from_slots
+from langpolicy.sim import gymnasium as gym
 from langpolicy.sim.objects import object_class
 
 

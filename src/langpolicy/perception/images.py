@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp
-import os
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -226,7 +225,6 @@ def render_image_set(out: str | Path, cfg: ImageSetConfig, workers: int = 2) -> 
             _render_chunk(job)
             bar.update()
     else:
-        os.environ.setdefault("MUJOCO_GL", "egl")
         with mp.get_context("spawn").Pool(workers) as pool:
             for _ in pool.imap_unordered(_render_chunk, jobs):
                 bar.update()

@@ -93,29 +93,30 @@ def _vector_maths(compiler: str) -> list[str]:
 @cache
 def kernel() -> ctypes.CDLL | None:
     """The loaded library with gru_forward / gru_backward, or None (disabled, or no
-    compiler, or the build failed: then a warning says why)."""
+    compiler, or the source unreadable, or the build or the load failed: then one warning
+    says why; cached, so a process warns once)."""
     if os.environ.get(DISABLE_ENV, "1") == "0":
         return None
     compiler = _compiler()
     if compiler is None:
-        warnings.warn(
-            "no C compiler found: the controller GRU trains with the slower PyTorch loop",
-            RuntimeWarning,
-            stacklevel=2,
-        )
+        _fall_back("no C compiler found")
         return None
-    source = resources.files("langpolicy.policy").joinpath("gru_kernel.c").read_bytes()
     try:
+        source = resources.files("langpolicy.policy").joinpath("gru_kernel.c").read_bytes()
         lib = ctypes.CDLL(str(_build(source, compiler)))
-    except OSError as err:
-        warnings.warn(
-            f"the compiled GRU is unavailable ({err}); training uses the PyTorch loop",
-            RuntimeWarning,
-            stacklevel=2,
-        )
+        ints = [ctypes.c_int] * 3
+        lib.gru_forward.argtypes = [*ints, *([FLOAT_P] * 8)]
+        lib.gru_backward.argtypes = [*ints, *([FLOAT_P] * 11)]
+        lib.gru_forward.restype = lib.gru_backward.restype = ctypes.c_int
+    except (OSError, AttributeError, subprocess.SubprocessError) as err:
+        _fall_back(f"the compiled GRU is unavailable ({err})")
         return None
-    ints = [ctypes.c_int] * 3
-    lib.gru_forward.argtypes = [*ints, *([FLOAT_P] * 8)]
-    lib.gru_backward.argtypes = [*ints, *([FLOAT_P] * 11)]
-    lib.gru_forward.restype = lib.gru_backward.restype = ctypes.c_int
     return lib
+
+
+def _fall_back(why: str) -> None:
+    warnings.warn(
+        f"{why}: the controller GRU trains with the slower PyTorch loop",
+        RuntimeWarning,
+        stacklevel=3,
+    )

@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import mujoco
 import numpy as np
 
 from langpolicy.constants import IMAGE_HEIGHT, IMAGE_WIDTH
+from langpolicy.sim import mujoco
 
 CAMERA_NAME = "main"
 
