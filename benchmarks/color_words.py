@@ -21,6 +21,7 @@ import torch
 from langpolicy.grounding.colors import tabletop_color
 from langpolicy.lang.encoders import _minilm
 from langpolicy.lang.vocabulary import COLOR_WORDS
+from langpolicy.provenance import stamped
 
 OTHERS = ("black", "white", "grey", "brown", "orange", "purple")
 
@@ -53,7 +54,7 @@ def main() -> None:
         print(f"{r['word']:<12}{r['color']:<8}{split:<10}{r['minilm']:<8}{r['survey']!s:<8}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rows, indent=2))
+    out.write_text(json.dumps(stamped(rows), indent=2))
     for split, held in (("training", False), ("heldout", True)):
         part = [r for r in rows if r["heldout"] == held]
         for source in ("minilm", "survey"):

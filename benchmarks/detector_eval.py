@@ -27,6 +27,7 @@ from tqdm import tqdm
 from langpolicy.perception.detector import load_detector
 from langpolicy.perception.images import FRAME_KINDS, scene_views
 from langpolicy.perception.scoring import ImageScore, score_image, summarize_scores
+from langpolicy.provenance import stamped
 from langpolicy.sim.env import EnvConfig, TabletopEnv
 from langpolicy.sim.seeds import stream
 
@@ -95,7 +96,7 @@ def main() -> None:
     print(f"detect ms: mean {ms.mean():.2f}, p99 {np.percentile(ms, 99):.2f} (one thread)")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
+    out.write_text(json.dumps(stamped(result), indent=2))
     train_range = result["train_range"]
     heldout = result["heldout"]
     assert isinstance(train_range, dict) and isinstance(heldout, dict)

@@ -17,6 +17,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from langpolicy.cli import SHIPPED_POLICY
 from langpolicy.evaluate.evaluate import evaluate_seeds
+from langpolicy.provenance import stamped
 
 
 def main() -> None:
@@ -53,7 +54,7 @@ def main() -> None:
         print(f"{k:<15}{v:>12.2f}" if isinstance(v, float) else f"{k:<15}{v:>12}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rows, indent=2))
+    out.write_text(json.dumps(stamped(rows), indent=2))
     print(f"eval_100_episodes_s: {wall * 100 / max(m['n'], 1):.1f}")
 
 

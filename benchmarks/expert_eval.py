@@ -18,6 +18,7 @@ import numpy as np
 from tqdm import tqdm
 
 from langpolicy.expert.rollout import replay_states, run_expert
+from langpolicy.provenance import stamped
 from langpolicy.sim.scene import sample_scene
 
 
@@ -93,7 +94,7 @@ def main() -> None:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"summary": summary, "episodes": rows}, indent=2))
+    tmp.write_text(json.dumps(stamped({"summary": summary, "episodes": rows}), indent=2))
     tmp.replace(out)
     print(f"expert_success_rate: {summary['success_rate']:.3f}")
     print(f"replay_keep_rate: {summary['replay_keep_rate']:.3f}")

@@ -18,6 +18,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from langpolicy.data.generate import GenerateConfig, generate
 from langpolicy.data.stats import compute_stats
+from langpolicy.provenance import stamped
 
 PROJECTED_EPISODES = 10_000
 
@@ -83,7 +84,7 @@ def main() -> None:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp_out = out.with_suffix(".tmp")
-    tmp_out.write_text(json.dumps(row, indent=2) + "\n")
+    tmp_out.write_text(json.dumps(stamped(row), indent=2) + "\n")
     tmp_out.replace(out)
     print(f"episodes_per_s: {rate:.2f}")
 

@@ -31,6 +31,7 @@ from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, generated_descriptions
 from langpolicy.grounding.parser import load_grounder
 from langpolicy.grounding.resolve import ground, seen_from_slots
 from langpolicy.lang.describe import describe_ambiguous, describe_no_match
+from langpolicy.provenance import stamped
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene
 from langpolicy.sim.seeds import TEST_SEED_START, stream
@@ -145,7 +146,7 @@ def main() -> None:
               f"{result[f'false_refusal_{sub}']:.3f}")  # fmt: skip
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
+    out.write_text(json.dumps(stamped(result), indent=2))
     for k in keys:
         print(f"{k}: {result[k]:.4f}" if k != "ground_ms" else f"{k}: {result[k]:.2f}")
 

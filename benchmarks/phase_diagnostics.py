@@ -19,6 +19,7 @@ from langpolicy.policy import batch as K
 from langpolicy.policy.base import smooth_gripper
 from langpolicy.policy.checkpoint import load_policy
 from langpolicy.policy.model import LanguagePolicy
+from langpolicy.provenance import stamped
 from langpolicy.train import collate
 
 
@@ -69,7 +70,9 @@ def main() -> None:
         )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"model": args.model, "data": args.data, "rows": rows}, indent=2))
+    out.write_text(
+        json.dumps(stamped({"model": args.model, "data": args.data, "rows": rows}), indent=2)
+    )
     for s, r in rows.items():
         print(f"phase_mse_{s}: {r['phase_mse']:.4f}")
         print(f"delta_ratio_{s}: {r['delta_ratio']:.2f}")

@@ -19,6 +19,7 @@ from langpolicy.policy.base import PolicyModule
 from langpolicy.policy.checkpoint import load_policy
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.model import LanguagePolicy, PolicyConfig
+from langpolicy.provenance import stamped
 
 SHIPPED = Path(__file__).parents[1] / "src" / "langpolicy" / "assets" / "policy.safetensors"
 
@@ -68,7 +69,7 @@ def main() -> None:
         print(f"{k:<14}{result['single'][k]:10.3f}{result['shipped'][k]:10.3f}")
     out_path = Path(args.out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(json.dumps(result, indent=2))
+    out_path.write_text(json.dumps(stamped(result), indent=2))
     print(f"act_ms: {result['shipped']['act_ms_mean']:.3f}")
 
 

@@ -21,6 +21,7 @@ from langpolicy.constants import CONTROL_DT
 from langpolicy.errors import PhysicsError
 from langpolicy.expert.ik import IKSolver
 from langpolicy.expert.planner import PlanningError, plan_pick, plan_pour
+from langpolicy.provenance import stamped
 from langpolicy.sim.camera import Camera
 from langpolicy.sim.mjcf import PhysicsConfig
 from langpolicy.sim.scene import sample_scene
@@ -145,7 +146,7 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     result = {"build_ms": build_ms, "render_ms": render_ms, "settings": rows}
     tmp = out.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=2))
+    tmp.write_text(json.dumps(stamped(result), indent=2))
     tmp.replace(out)
     default = rows[0]
     print(f"episode_wall_s: {default['episode_wall_s']:.2f}")

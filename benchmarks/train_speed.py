@@ -26,6 +26,7 @@ from langpolicy.policy.augment import StateNoise, perturb_states
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import sample_loss_steps
 from langpolicy.policy.model import LanguagePolicy, PolicyConfig
+from langpolicy.provenance import stamped
 from langpolicy.reproduce.scale import SHIPPED_LOSS_STEPS, SHIPPED_RECIPE, SHIPPED_STATE_NOISE
 from langpolicy.train import TrainConfig
 
@@ -127,7 +128,7 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
         json.dumps(
-            {"threads": args.threads, "rows": rows, "batch_used": used, "kernel": kernel},
+            stamped({"threads": args.threads, "rows": rows, "batch_used": used, "kernel": kernel}),
             indent=2,
         )
     )

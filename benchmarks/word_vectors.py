@@ -31,6 +31,7 @@ from langpolicy.lang.vocabulary import (
     SIZE_WORDS,
     SynonymClass,
 )
+from langpolicy.provenance import stamped
 
 GROUPS: dict[str, Mapping[str, SynonymClass]] = {
     "verb": {"pick": PICK_VERBS, "pour": POUR_VERBS},
@@ -97,7 +98,7 @@ def main() -> None:
         assert isinstance(classed, dict)
         print(f"  {name}: " + " ".join(f"{w}->{c}" for w, c in classed.items()))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(results, indent=2))
+    Path(args.out).write_text(json.dumps(stamped(results), indent=2))
     for name, r in results.items():
         print(f"word_loo_{name}: {r['loo']:.2f}")
 

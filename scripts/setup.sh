@@ -11,4 +11,5 @@ fi
 [ -d .venv ] || python3 -m venv .venv
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
-python -m pip install -q -e ".[dev]"
+# the tested versions (constraints.txt); pyproject.toml states the ranges a user may have
+python -m pip install -q -c constraints.txt -e ".[dev]"

@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from langpolicy.cli_args import positive_int, seed_arg
+from langpolicy import __version__
+from langpolicy.cli_args import Parser, no_progress_arg, positive_int, seed_arg, workers_arg
 from langpolicy.cli_ground import add_ground_parsers
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
 from langpolicy.errors import LangPolicyError
+from langpolicy.shipped import SHIPPED_POLICY
 
 
 def cmd_scene(args: argparse.Namespace) -> int:
@@ -36,9 +39,6 @@ def cmd_scene(args: argparse.Namespace) -> int:
     env.close()
     print(json.dumps(payload, indent=2))
     return 0
-
-
-SHIPPED_POLICY = Path(__file__).parent / "assets" / "policy.safetensors"
 
 
 def _model(path: str | None) -> Path:
@@ -74,6 +74,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         perception=args.perception,
         detector=args.detector,
         status=_status,
+        progress=not args.no_progress,
     )
     for line in report.lines:
         print(line)
@@ -99,6 +100,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             force=args.force,
             ask=ask,
             status=_status,
+            progress=not args.no_progress,
         )
     except (RefusedError, EOFError) as err:
         groundings = getattr(err, "groundings", {})
@@ -114,7 +116,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _status(line: str) -> None:
-    print(f"... {line}", file=sys.stderr, flush=True)
+    logging.getLogger("langpolicy").info(line)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -140,6 +142,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         video_dir=Path(args.out) / "videos" if args.video else None,
         out=args.out,
         grounding=args.grounding,
+        progress=not args.no_progress,
     )
     print_table(result["metrics"])
     return 0
@@ -210,15 +213,22 @@ def _perception_args(p: argparse.ArgumentParser) -> None:
         "--perception",
         choices=("detector", "oracle"),
         default="detector",
-        help="candidates from the detector (default) or the simulator's ground truth",
+        help="candidates from the detector or the simulator's ground truth",
     )
     p.add_argument("--detector", default=None, metavar="PATH", help="default: the shipped one")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="langpolicy",
         description="Language-conditioned imitation learning for robot manipulation.",
+    )
+    parser.add_argument("--version", action="version", version=f"langpolicy {__version__}")
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0, help="more messages (-vv: debug)"
+    )
+    parser.add_argument(
+        "-q", "--quiet", action="store_true", help="only warnings and errors; no progress bars"
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -235,8 +245,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=seed_arg, default=None, help="scene seed (default: a random test seed)"
     )
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
-    p.add_argument("--out", default="langpolicy-demo", metavar="DIR")
+    p.add_argument("--out", default="langpolicy-demo", metavar="DIR", help="output directory")
     _perception_args(p)
+    no_progress_arg(p)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("run", help="give the robot a sentence and watch what it does and why")
@@ -245,7 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=seed_arg, required=True, help="scene seed")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
-    p.add_argument("--no-video", action="store_true")
+    p.add_argument("--no-video", action="store_true", help="no episode.mp4 (faster)")
+    no_progress_arg(p)
     p.add_argument(
         "--force",
         action="store_true",
@@ -260,8 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
     p.add_argument("--episodes", type=positive_int, default=100, metavar="N")
     p.add_argument("--seed", type=seed_arg, default=1_000_000, metavar="S")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--workers", type=positive_int, default=2, metavar="K")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (resumable)")
+    workers_arg(p)
+    no_progress_arg(p)
     p.add_argument(
         "--mode",
         choices=("cl", "gt"),
@@ -310,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, metavar="DIR", help="dataset directory")
     p.add_argument("--episodes", type=positive_int, required=True, metavar="N")
-    p.add_argument("--workers", type=positive_int, default=1, metavar="K", help="processes")
+    workers_arg(p)
     p.add_argument("--seed", type=seed_arg, default=0, metavar="S", help="first seed (default 0)")
     p.add_argument("--shard", type=_shard_arg, default=None, metavar="i/n", help="0-based shard")
     p.add_argument(
@@ -318,7 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--allow-test-seeds", action="store_true", help="allow seeds >= 1000000")
     p.add_argument("--heldout-words", action="store_true", help="sentences use held-out words")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    no_progress_arg(p)
     p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("dataset", help="inspect or merge datasets")
@@ -346,15 +359,42 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.quiet and hasattr(args, "no_progress"):
+        args.no_progress = True
+    _configure_logging(args.verbose, args.quiet)
     try:
         return int(args.func(args))
     except LangPolicyError as err:
         print(f"langpolicy {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # an output path under a file, a full disk, no permission
+        print(f"langpolicy {args.command}: error: {_os_error(err)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt as err:  # Ctrl-C: one line, what was kept if the command says
         detail = f"; {err}" if str(err) else ""
         print(f"\nlangpolicy {args.command}: interrupted{detail}", file=sys.stderr)
         return 130
+
+
+def _os_error(err: OSError) -> str:
+    """'cannot write PATH: reason' from an OSError, naming both paths of a two-path one."""
+    reason = err.strerror or str(err)
+    paths = [p for p in (err.filename, err.filename2) if p is not None]
+    return f"{reason}: {' -> '.join(str(p) for p in paths)}" if paths else reason
+
+
+def _configure_logging(verbose: int, quiet: bool) -> None:
+    """The package's log lines ("... loading the policy") on stderr: INFO by default, -q
+    WARNING, -v DEBUG; set up afresh on every main() (tests call it many times)."""
+    log = logging.getLogger("langpolicy")
+    for h in [h for h in log.handlers if getattr(h, "langpolicy_cli", False)]:
+        log.removeHandler(h)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("... %(message)s"))
+    handler.langpolicy_cli = True  # type: ignore[attr-defined]
+    log.addHandler(handler)
+    log.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
+    log.propagate = False
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ import argparse
 import json
 from typing import Any
 
+from langpolicy.cli_args import no_progress_arg
 from langpolicy.lang.encoders import ENCODERS
 
 
@@ -21,6 +22,7 @@ def cmd_policy_train(args: argparse.Namespace) -> int:
         val_data=args.val_data or (),
         resume=args.resume,
         glove_path=args.glove,
+        progress=not args.no_progress,
     )
     last = trainer.history[-1] if trainer.history else {}
     print(json.dumps({"step": trainer.step, "best_val_loss": trainer.best_val, **last}, indent=2))
@@ -83,6 +85,7 @@ def add_policy_parsers(sub: Any) -> None:
         help="config overrides, e.g. steps=4000 batch_size=64 policy.controller_hidden=32",
     )
     q.add_argument("--resume", action="store_true", help="continue RUN/last exactly")
+    no_progress_arg(q)
     q.set_defaults(func=cmd_policy_train)
     q = psub.add_parser(
         "export", help="copy a trained policy (e.g. to ship it), changing run-time settings"

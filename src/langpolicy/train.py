@@ -300,6 +300,7 @@ def train_on_dataset(
     val_data: Sequence[str | Path] = (),
     resume: bool = False,
     glove_path: str | None = None,
+    progress: bool = True,
 ) -> Trainer:
     """Train on the train split of dataset directories; validate on the validation split of
     `val_data` (or of `data` when none is given). Train and validation never share a scene:
@@ -310,7 +311,9 @@ def train_on_dataset(
     if not train_samples:
         raise InvalidInputError(f"no training samples (train split) in {list(map(str, data))}")
     extra = {"data": [str(Path(d).resolve()) for d in data], **step_limits(train_samples)}
-    trainer = Trainer(cfg, train_samples, val_samples or None, out, glove_path, extra=extra)
+    trainer = Trainer(
+        cfg, train_samples, val_samples or None, out, glove_path, extra=extra, progress=progress
+    )
     if resume:
         trainer.resume()
     trainer.run()

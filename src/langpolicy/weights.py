@@ -3,19 +3,26 @@ written atomically, and the training-state file beside them."""
 
 from __future__ import annotations
 
+import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from types import MappingProxyType
+from typing import Any, Final
 
 import torch
 from safetensors import SafetensorError, safe_open
 from safetensors.torch import load_file, save_file
 
 from langpolicy.errors import CheckpointError
+from langpolicy.provenance import KEY as PROVENANCE
+from langpolicy.provenance import provenance
 
 
 def save_weights(path: str | Path, module: torch.nn.Module, meta: dict[str, str]) -> None:
-    """Write `module`'s state to `path` (.safetensors) with `meta` as its header, atomically."""
+    """Write `module`'s state to `path` (.safetensors) with `meta` and the provenance (a JSON
+    string under "provenance") as its header, atomically."""
+    meta = {**meta, PROVENANCE: json.dumps(provenance())}
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     tensors = {k: v.detach().contiguous() for k, v in module.state_dict().items()}
@@ -24,9 +31,23 @@ def save_weights(path: str | Path, module: torch.nn.Module, meta: dict[str, str]
     os.replace(tmp, p)
 
 
+KIND_KEYS: Final[Mapping[str, str]] = MappingProxyType(
+    {"policy": "model_version", "detector": "detector_version", "grounder": "grounder_version"}
+)
+"""Each kind of checkpoint file -> the header key that only its files hold."""
+LOADERS: Final[Mapping[str, str]] = MappingProxyType(
+    {
+        "policy": "langpolicy.load_policy or --model",
+        "detector": "langpolicy.load_detector or --detector",
+        "grounder": "langpolicy.load_grounder",
+    }
+)
+
+
 def read_meta(path: str | Path, what: str) -> dict[str, str]:
-    """The header of a `what` ("policy", "detector") checkpoint; missing, empty or unreadable
-    files are a CheckpointError naming the file."""
+    """The header of a `what` ("policy", "detector", "grounder") checkpoint; missing, empty
+    or unreadable files, and files of another kind, are a CheckpointError naming the file
+    (and, for another kind, what it is and what loads it)."""
     p = Path(path)
     if not p.is_file():
         raise CheckpointError(f"{what} checkpoint not found: {p}")
@@ -34,9 +55,16 @@ def read_meta(path: str | Path, what: str) -> dict[str, str]:
         raise CheckpointError(f"{p} is empty, not a {what} checkpoint")
     try:
         with safe_open(str(p), framework="pt") as fh:
-            return dict(fh.metadata() or {})
+            meta = dict(fh.metadata() or {})
     except (SafetensorError, OSError, ValueError) as err:
         raise CheckpointError(f"{p} is not a readable {what} checkpoint ({err})") from err
+    if KIND_KEYS.get(what, "") not in meta:
+        for kind, key in KIND_KEYS.items():
+            if key in meta:
+                raise CheckpointError(
+                    f"{p} is a {kind} file, not a {what} file; load it with {LOADERS[kind]}"
+                )
+    return meta
 
 
 def load_weights(module: torch.nn.Module, path: str | Path, what: str) -> None:

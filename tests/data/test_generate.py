@@ -197,3 +197,19 @@ def test_shard_parsing_and_config_validation() -> None:
         GenerateConfig(Path("x"), 1, chunk_size=0)
     with pytest.raises(InvalidInputError, match="episodes must be an integer >= 1"):
         GenerateConfig(Path("x"), 0)
+
+
+def test_the_manifest_records_its_provenance_and_one_without_still_resumes(
+    reference: Path, fake_physics: Run
+) -> None:
+    from langpolicy.provenance import PACKAGES
+
+    m = load_manifest(reference)
+    prov = m["provenance"]
+    assert prov["langpolicy"] == "0.1.0" and all(isinstance(prov[p], str) for p in PACKAGES)
+    # a manifest written before provenance existed: the dataset still resumes and completes
+    del m["provenance"]
+    (reference / "manifest.json").write_text(json.dumps(m))
+    before = digests(reference)
+    result = fake_physics(_cfg(reference), failing=FAILING)
+    assert result.complete and result.episodes == 5 and digests(reference) == before

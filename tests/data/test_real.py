@@ -61,7 +61,7 @@ def test_kill_9_mid_run_then_resume_gives_the_same_dataset(
 ) -> None:
     root = tmp_path / "killed"
     argv = ["generate", "--out", str(root), "--episodes", str(REAL_EPISODES)]
-    argv += ["--seed", str(REAL_SEED), "--chunk-size", "2", "--no-progress"]
+    argv += ["--seed", str(REAL_SEED), "--chunk-size", "2", "--no-progress", "--workers", "1"]
     # The child kills itself (SIGKILL) as soon as its first chunk is on disk: the same
     # point every time, with no clock involved.
     child = (

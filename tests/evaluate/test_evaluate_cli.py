@@ -48,6 +48,8 @@ def test_evaluate_writes_every_metric_and_every_episode_key(
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     for key in METRIC_KEYS:
         assert key in metrics, key
+    prov = metrics["provenance"]  # the machine and versions that made these figures
+    assert isinstance(prov["threads"], int) and isinstance(prov["torch"], str)
     lines = [json.loads(x) for x in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     assert [e["seed"] for e in lines] == [1_000_000, 1_000_001]  # both experts succeed
     for key in EPISODE_KEYS:

@@ -162,7 +162,7 @@ def test_a_second_generate_on_a_locked_folder_names_the_other_process(
     argv = ["generate", "--out", str(dataset), "--episodes", "4", "--chunk-size", "4"]
     with running_alone(dataset, "shard-0-of-1"):  # as a running generate holds it
         t0 = time.monotonic()
-        assert main([*argv, "--no-progress"]) == 2
+        assert main([*argv, "--no-progress", "--workers", "1"]) == 2
         assert time.monotonic() - t0 < 5
     err = capsys.readouterr().err
     assert "another process is already generating" in err and f"pid {os.getpid()}" in err

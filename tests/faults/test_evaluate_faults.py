@@ -97,6 +97,7 @@ def test_ctrl_c_keeps_what_finished_and_the_rerun_resumes_to_the_same_metrics(
         tiny_model, 1_000_000, 3, perception="oracle", progress=False, grounding="off"
     )
     got = json.loads((out / "metrics.json").read_text())
+    assert got.pop("provenance")["date"] and straight["metrics"].pop("provenance")["date"]
     assert json.dumps(got, sort_keys=True) == json.dumps(
         json.loads(json.dumps(straight["metrics"])), sort_keys=True
     )
@@ -128,7 +129,9 @@ def test_a_torn_last_line_is_cut_and_its_episode_run_again(
     (out / "episodes.jsonl").write_text(lines[0] + torn)
     assert main(_args(tiny_model, out, 2, 1)) == 0
     assert (out / "episodes.jsonl").read_text().splitlines(keepends=True) == lines
-    assert json.loads((out / "metrics.json").read_text()) == before
+    after = json.loads((out / "metrics.json").read_text())
+    assert after.pop("provenance") and before.pop("provenance")  # the runs' own dates
+    assert after == before
     (out / "episodes.jsonl").write_bytes(os.urandom(64) + b"\n" + lines[1].encode())
     assert main(_args(tiny_model, out, 2, 1)) == 2  # damage before the end: named, not guessed
 

@@ -141,5 +141,5 @@ def test_a_policy_checkpoint_given_as_detector_says_so(tmp_path: Path) -> None:
     from policy.conftest import make_policy
 
     save_policy(make_policy(), tmp_path / "p.safetensors")
-    with pytest.raises(CheckpointError, match=r"version None.*is it a policy checkpoint"):
+    with pytest.raises(CheckpointError, match=r"is a policy file, not a detector file"):
         load_detector(tmp_path / "p.safetensors")

@@ -85,5 +85,5 @@ def test_a_detector_checkpoint_is_not_a_policy(tmp_path: Path) -> None:
     from langpolicy.perception.network import DetectorNet, NetworkConfig
 
     save_detector(Detector(DetectorNet(NetworkConfig(widths=(4, 4, 8, 8), head=4))), tmp_path / "d")
-    with pytest.raises(CheckpointError, match="model version None"):
+    with pytest.raises(CheckpointError, match="is a detector file, not a policy file.*load_det"):
         load_policy(tmp_path / "d")

@@ -18,6 +18,8 @@ from langpolicy.data import schema as S
 from langpolicy.data.schema import DatasetError
 from langpolicy.data.shards import ChunkInfo, atomic_write_bytes
 from langpolicy.errors import InvalidInputError
+from langpolicy.provenance import KEY as PROVENANCE
+from langpolicy.provenance import provenance
 from langpolicy.sim.seeds import validate_seed
 
 CHUNK_RE = re.compile(r"^chunk-(\d{6})\.h5$")
@@ -181,6 +183,7 @@ def new_manifest(args: DatasetArgs) -> Manifest:
         "args": args.as_dict(),
         "status": "in-progress",
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        PROVENANCE: provenance(),  # of the run that created it
         "shards": {},
         "chunks": {},
     }

@@ -9,7 +9,9 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
+from tqdm import tqdm
 
+from langpolicy.data.candidates import CandidateSlots
 from langpolicy.errors import InvalidInputError, LangPolicyError
 from langpolicy.evaluate.metrics import quantity_matches
 from langpolicy.evaluate.perception import make_perception
@@ -24,6 +26,7 @@ from langpolicy.evaluate.runner import (
 from langpolicy.evaluate.sentences import ground_texts, perceive
 from langpolicy.grounding.parser import Grounder
 from langpolicy.grounding.resolve import Grounding, Seen, choice_instruction
+from langpolicy.policy.base import ActOutput
 from langpolicy.policy.checkpoint import extra_info, load_policy
 from langpolicy.sim.env import EnvConfig, TabletopEnv
 from langpolicy.sim.scene import sample_scene
@@ -120,13 +123,15 @@ def run_command(
     force: bool = False,
     ask: Ask | None = None,
     status: Callable[[str], None] | None = None,
+    progress: bool = False,
 ) -> RunReport:
     """Build the seed's scene, ground the sentences, run the policy on them, write film,
     plots and JSON; the outcome is judged against the sentences.
 
     A sentence that fits no object or several raises RefusedError before any physics step,
     unless `ask` resolves it with a person or `force` acts anyway. `perception` "detector"
-    (the shipped one unless `detector` is given) or "oracle"."""
+    (the shipped one unless `detector` is given) or "oracle". `status` is told each stage;
+    `progress` draws a bar over the control steps (its total: both sub-tasks' step limits)."""
     say = status or (lambda _: None)
     if not pick_text.strip():
         raise InvalidInputError("the pick sentence is empty; say which cup to pick up")
@@ -146,15 +151,25 @@ def run_command(
     if pour_text is None:
         pour_text = generated_texts(scene)[1]
     texts = {"pick": pick_text, "pour": pour_text}
+    say("grounding the sentences in the first camera image")
     groundings = resolve_sentences(env, percept, texts, ask)
     if not all(g.ok for g in groundings.values()) and not force:
         raise RefusedError(groundings)
     say("running the episode (pick, then pour)")
     film = EpisodeFilm(dict(texts), stride=2 if video else 10**9)
-    outcome = run_episode(
-        policy, scene, percept, pick_text=texts["pick"], pour_text=texts["pour"], cfg=cfg,
-        env=env, observer=film, force=force, judge="sentence",
-    )  # fmt: skip
+    with tqdm(
+        total=cfg.max_pick_steps + cfg.max_pour_steps, desc="steps", unit="step",
+        disable=not progress, leave=False,
+    ) as bar:  # fmt: skip
+
+        def observe(name: str, env: TabletopEnv, out: ActOutput, slots: CandidateSlots) -> None:
+            film(name, env, out, slots)
+            bar.update()
+
+        outcome = run_episode(
+            policy, scene, percept, pick_text=texts["pick"], pour_text=texts["pour"], cfg=cfg,
+            env=env, observer=observe, force=force, judge="sentence",
+        )  # fmt: skip
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
     files = {"attention": str(d / "attention.png"), "trajectories": str(d / "trajectories.png")}

@@ -21,6 +21,7 @@ from tqdm import tqdm
 from langpolicy.errors import InvalidInputError, LangPolicyError, unknown
 from langpolicy.evaluate.metrics import joint_mae, summarize
 from langpolicy.evaluate.tasks import TaskSpec, resolve
+from langpolicy.provenance import provenance
 from langpolicy.workers import WorkerPool
 
 MODES: Final[tuple[str, ...]] = ("cl", "gt")
@@ -581,6 +582,7 @@ def evaluate_seeds(
             "seeds": {"start": seeds[0] if tasks is None else None, "skipped": skipped},
             "config": {k: v for k, v in vars(settings).items() if k not in ("model", "video_dir")}
             | {"model": str(model), "tasks": tasks is not None},
+            "provenance": provenance(),
         }
         if run_dir is not None:
             return run_dir.finish(kept, meta)

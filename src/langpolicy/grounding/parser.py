@@ -31,6 +31,7 @@ from langpolicy.grounding.colors import tabletop_color
 from langpolicy.lang.encoders import MINILM_DIM, minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS
 from langpolicy.lang.tokenize import check_sentence, tokenize
+from langpolicy.shipped import SHIPPED_GROUNDER
 from langpolicy.weights import load_weights, read_meta, save_weights
 
 GROUNDER_VERSION: Final[int] = 1
@@ -39,9 +40,6 @@ ENCODER_LAYER: Final[int] = 1
 (docs/grounding.md), a parser on layer 1 read the quantity right in 0.995 of them, one on
 layer 6 in 0.82; colours were poor from either (0.57 / 0.55), shapes better from layer 6
 (0.96 against 0.88)."""
-SHIPPED_GROUNDER: Final[Path] = (
-    Path(__file__).resolve().parent.parent / "assets" / "grounder.safetensors"
-)
 
 
 @dataclass(frozen=True)
@@ -201,15 +199,8 @@ def load_grounder(path: str | Path | None = None) -> Grounder:
         return _LOADED[key]
     meta = read_meta(p, "grounder")
     if meta.get("grounder_version") != str(GROUNDER_VERSION):
-        what = (
-            " (it is a policy checkpoint)"
-            if "model_version" in meta
-            else " (it is a detector)"
-            if "detector_version" in meta
-            else ""
-        )
         raise CheckpointError(
-            f"{p} holds grounder version {meta.get('grounder_version')!r}{what}; this "
+            f"{p} holds grounder version {meta.get('grounder_version')!r}; this "
             f"langpolicy reads version {GROUNDER_VERSION}"
         )
     slots = json.loads(meta.get("slots", "{}"))

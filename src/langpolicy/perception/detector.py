@@ -16,12 +16,10 @@ from langpolicy.perception.detection import Detection, match_detections
 from langpolicy.perception.network import DetectorNet, NetworkConfig
 from langpolicy.perception.preprocess import to_input
 from langpolicy.perception.targets import DecodeConfig, decode
+from langpolicy.shipped import SHIPPED_DETECTOR
 from langpolicy.weights import load_weights, read_meta, save_weights
 
 DETECTOR_VERSION: Final[int] = 1
-SHIPPED_DETECTOR: Final[Path] = (
-    Path(__file__).resolve().parent.parent / "assets" / "detector.safetensors"
-)
 
 
 class Detector:
@@ -75,7 +73,6 @@ def load_detector(path: str | Path | None = None) -> Detector:
         raise CheckpointError(
             f"{p} holds detector version {meta.get('detector_version')!r}; this langpolicy "
             f"reads version {DETECTOR_VERSION}"
-            + (" (is it a policy checkpoint?)" if "model_version" in meta else "")
         )
     try:
         net_cfg = NetworkConfig.from_dict(json.loads(meta["network"]))

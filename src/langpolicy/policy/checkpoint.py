@@ -20,6 +20,9 @@ from langpolicy.policy.ensemble import EnsemblePolicy
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.model import MODEL_VERSION
 from langpolicy.policy.variants import build_policy
+from langpolicy.provenance import KEY as PROVENANCE
+from langpolicy.provenance import provenance
+from langpolicy.shipped import SHIPPED_POLICY
 from langpolicy.weights import load_state, load_weights, read_meta
 
 __all__ = [
@@ -45,7 +48,11 @@ def save_policy(
 
 
 def _policy_meta(policy: PolicyModule, extra: dict[str, Any] | None) -> dict[str, str]:
-    meta = {"model_version": str(MODEL_VERSION), "extra": json.dumps(extra or {})}
+    meta = {
+        "model_version": str(MODEL_VERSION),
+        "extra": json.dumps(extra or {}),
+        PROVENANCE: json.dumps(provenance()),
+    }
     if isinstance(policy, EnsemblePolicy):
         members = policy.policies()
         meta["ensemble"] = json.dumps([_member_header(m) for m in members])
@@ -241,11 +248,13 @@ def read_header(path: str | Path) -> dict[str, str]:
     return read_meta(path, "policy")
 
 
-def load_policy(path: str | Path, expect: PolicyConfig | None = None) -> PolicyModule:
-    """Rebuild a policy from `path` (its config's variant; a header without one is "ours";
-    an ensemble's members each by their own); `expect` (if given) must equal the saved
-    config, and an ensemble is then refused."""
-    p = Path(path)
+def load_policy(
+    path: str | Path | None = None, expect: PolicyConfig | None = None
+) -> PolicyModule:
+    """Rebuild a policy from `path` (the shipped one when None; its config's variant; a
+    header without one is "ours"; an ensemble's members each by their own); `expect` (if
+    given) must equal the saved config, and an ensemble is then refused."""
+    p = Path(path) if path is not None else SHIPPED_POLICY
     meta = read_header(p)
     if meta.get("model_version") != str(MODEL_VERSION):
         raise CheckpointError(

@@ -70,9 +70,7 @@ def _build(source: bytes, compiler: str) -> Path:
         ):
             done = subprocess.run(cmd, capture_output=True, text=True, check=False)
             if done.returncode != 0:
-                raise OSError(
-                    f"{compiler} failed on gru_kernel.c: {done.stderr.strip()[-2000:]}"
-                )
+                raise OSError(f"{compiler} failed on gru_kernel.c: {done.stderr.strip()[-2000:]}")
         os.replace(lib, target)  # concurrent builders each write a whole file
     return target
 
