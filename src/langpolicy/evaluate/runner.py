@@ -44,7 +44,9 @@ and the candidates (for videos and plots)."""
 class Perception(Protocol):
     name: str
 
-    def candidates(self, env: TabletopEnv, image: np.ndarray, target_id: str) -> CandidateSlots: ...
+    def candidates(
+        self, env: TabletopEnv, image: np.ndarray | None = None, target_id: str = ""
+    ) -> CandidateSlots: ...
 
 
 @dataclass(frozen=True)

@@ -122,8 +122,12 @@ class DetectorPerception:
             _LOADED[key] = load_detector(p)
         return cls(_LOADED[key])
 
-    def candidates(self, env: Any, image: np.ndarray, target_id: str) -> CandidateSlots:
-        dets = self.detector.detect(image)
+    def candidates(
+        self, env: Any, image: np.ndarray | None = None, target_id: str = ""
+    ) -> CandidateSlots:
+        """The candidate slots of `image` (the env's current camera image when None);
+        `target_id` only labels the slot of a known target (training data), "" for none."""
+        dets = self.detector.detect(env.render() if image is None else image)
         self.last_detections = dets
         visible = [o for o in env.ground_truth() if o.get("bbox") is not None]
         match = match_detections([d.bbox for d in dets], [o["bbox"] for o in visible])

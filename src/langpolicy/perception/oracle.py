@@ -17,6 +17,9 @@ class OraclePerception:
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
 
-    def candidates(self, env: TabletopEnv, image: np.ndarray, target_id: str) -> CandidateSlots:
+    def candidates(
+        self, env: TabletopEnv, image: np.ndarray | None = None, target_id: str = ""
+    ) -> CandidateSlots:
+        """The scene's objects as candidate slots; `target_id` labels a known target's slot."""
         del image  # the oracle reads the simulator, not the pixels
         return slots_from_ground_truth(env.ground_truth(), target_id, self.rng)
