@@ -5,8 +5,8 @@ The public API, imported lazily (``import langpolicy`` loads neither torch nor M
 >>> import langpolicy
 >>> langpolicy.__version__
 '0.1.0'
->>> sorted(langpolicy.__all__)[:3]
-['EpisodeOutcome', 'Grounding', 'SHIPPED_DETECTOR']
+>>> "run_episode" in langpolicy.__all__
+True
 """
 
 from __future__ import annotations
