@@ -25,6 +25,9 @@ BAR_COMMANDS = (
     ["generate", "--out", "o", "--episodes", "1"],
     ["policy", "train", "--data", "d", "--out", "o"],
     ["grounder", "train", "--out", "o"],
+    ["detector", "images", "--out", "o"],
+    ["detector", "train", "--out", "o"],
+    ["detector", "label", "--data", "d"],
 )
 """Commands that draw a progress bar."""
 

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from langpolicy.cli_args import minutes_arg, positive_int, seed_arg
+from langpolicy.cli_args import minutes_arg, no_progress_arg, positive_int, seed_arg, workers_arg
 
 
 def cmd_detector_images(args: argparse.Namespace) -> int:
@@ -15,7 +15,7 @@ def cmd_detector_images(args: argparse.Namespace) -> int:
     from langpolicy.perception.images import ImageSetConfig, render_image_set
 
     cfg = ImageSetConfig(scenes=args.scenes, start=args.start)
-    n = render_image_set(args.out, cfg, args.workers)
+    n = render_image_set(args.out, cfg, args.workers, progress=not args.no_progress)
     print(f"image set {args.out}: {n} images from {cfg.scenes} scenes (seeds {cfg.start}..)")
     return 0
 
@@ -32,6 +32,7 @@ def cmd_detector_train(args: argparse.Namespace) -> int:
         val_images=args.val_images,
         resume=args.resume,
         workers=args.workers,
+        progress=not args.no_progress,
     )
     print(
         f"detector {args.out}: step {trainer.step}, {trainer.train_seconds / 60:.1f} min of "
@@ -46,7 +47,7 @@ def cmd_detector_label(args: argparse.Namespace) -> int:
     from langpolicy.perception.relabel import label_dataset
 
     for d in args.data:
-        path, stats = label_dataset(d, args.model)
+        path, stats = label_dataset(d, args.model, progress=not args.no_progress)
         print(
             f"{path}: {int(stats['images'])} images, target matched in "
             f"{stats['target_matched']:.4f}, every candidate matched in {stats['all_matched']:.4f}"
@@ -122,7 +123,8 @@ def add_pipeline_parsers(sub: Any) -> None:
     q.add_argument("--out", required=True, metavar="DIR")
     q.add_argument("--scenes", type=positive_int, default=6000, metavar="N")
     q.add_argument("--start", type=seed_arg, default=300_000, metavar="S", help="first scene seed")
-    q.add_argument("--workers", type=positive_int, default=2, metavar="K")
+    workers_arg(q)
+    no_progress_arg(q)
     q.set_defaults(func=cmd_detector_images)
     q = dsub.add_parser("train", help="train the detector from scratch (resumable)")
     q.add_argument("--out", required=True, metavar="RUN")
@@ -130,17 +132,19 @@ def add_pipeline_parsers(sub: Any) -> None:
     q.add_argument(
         "--val-images", default=None, metavar="DIR", help="default: render RUN/val-images"
     )
-    q.add_argument("--workers", type=positive_int, default=2, metavar="K", help="for rendering")
+    workers_arg(q, "worker processes for rendering")
     q.add_argument(
         "--set", nargs="*", metavar="KEY=VALUE", help="config overrides, e.g. steps=2000 lr=1e-3"
     )
     q.add_argument("--resume", action="store_true", help="continue RUN/last exactly")
+    no_progress_arg(q)
     q.set_defaults(func=cmd_detector_train)
     q = dsub.add_parser(
         "label", help="the detector's candidates for a dataset's images (for policy training)"
     )
     q.add_argument("--data", nargs="+", required=True, metavar="DIR")
     q.add_argument("--model", default=None, metavar="PATH", help="default: the shipped detector")
+    no_progress_arg(q)
     q.set_defaults(func=cmd_detector_label)
 
     p = sub.add_parser("detect", help="detect the objects in an image (JSON, best first)")

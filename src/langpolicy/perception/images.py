@@ -201,7 +201,9 @@ def _chunk_ok(path: Path) -> bool:
         return False
 
 
-def render_image_set(out: str | Path, cfg: ImageSetConfig, workers: int = 2) -> int:
+def render_image_set(
+    out: str | Path, cfg: ImageSetConfig, workers: int = 2, progress: bool = True
+) -> int:
     """Render the set into `out` (resumable: finished chunks are kept); returns frame count."""
     from tqdm import tqdm
 
@@ -219,7 +221,13 @@ def render_image_set(out: str | Path, cfg: ImageSetConfig, workers: int = 2) -> 
         atomic_write_bytes(manifest, json.dumps(cfg.to_dict(), indent=2).encode())
     todo = [i for i in range(cfg.n_chunks) if not _chunk_ok(chunk_path(root, i))]
     jobs = [(i, cfg, str(root)) for i in todo]
-    bar = tqdm(total=cfg.n_chunks, initial=cfg.n_chunks - len(todo), desc="images", unit="chunk")
+    bar = tqdm(
+        total=cfg.n_chunks,
+        initial=cfg.n_chunks - len(todo),
+        desc="images",
+        unit="chunk",
+        disable=not progress,
+    )
     if workers <= 1 or len(jobs) <= 1:
         for job in jobs:
             _render_chunk(job)

@@ -150,6 +150,7 @@ class DetectorTrainer:
         validation: ImageSet | None,
         out: str | Path,
         log: Callable[[str], None] = print,
+        progress: bool = True,
     ) -> None:
         if len(train) == 0:
             raise InvalidInputError("the detector's training image set is empty")
@@ -157,6 +158,7 @@ class DetectorTrainer:
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         self.log = log
+        self.progress = progress
         torch.manual_seed(cfg.seed)
         self.net = DetectorNet(cfg.network)
         self.opt = torch.optim.AdamW(
@@ -257,7 +259,13 @@ class DetectorTrainer:
         cfg = self.cfg
         torch.set_num_threads(cfg.threads)
         writer = SummaryWriter(str(self.out / "tb"))
-        bar = tqdm(total=cfg.steps, initial=self.step, desc="detector", unit="step")
+        bar = tqdm(
+            total=cfg.steps,
+            initial=self.step,
+            desc="detector",
+            unit="step",
+            disable=not self.progress,
+        )
         stop = cfg.steps if until is None else min(until, cfg.steps)
         info: dict[str, float] = {}
         self.net.train()
@@ -331,6 +339,7 @@ def train_detector(
     image_config: Any = None,
     resume: bool = False,
     workers: int = 2,
+    progress: bool = True,
 ) -> DetectorTrainer:
     """The whole recipe: render (or reuse) the training and validation images, then train.
 
@@ -342,11 +351,14 @@ def train_detector(
     run = Path(out)
     train_dir = Path(images) if images else run / "images"
     if images is None:
-        render_image_set(train_dir, image_config or ImageSetConfig(), workers)
+        render_image_set(train_dir, image_config or ImageSetConfig(), workers, progress)
     val_dir = Path(val_images) if val_images else run / "val-images"
     if val_images is None:
-        render_image_set(val_dir, ImageSetConfig(**VALIDATION_IMAGES), workers)  # type: ignore[arg-type]
-    trainer = DetectorTrainer(cfg, load_image_set(train_dir), load_image_set(val_dir), run)
+        val_cfg = ImageSetConfig(**VALIDATION_IMAGES)  # type: ignore[arg-type]
+        render_image_set(val_dir, val_cfg, workers, progress)
+    trainer = DetectorTrainer(
+        cfg, load_image_set(train_dir), load_image_set(val_dir), run, progress=progress
+    )
     if resume:
         trainer.resume()
     trainer.run()
