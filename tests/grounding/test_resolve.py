@@ -79,6 +79,24 @@ def test_a_colour_of_no_tabletop_object_is_named_by_the_word_used() -> None:
     assert g.message.startswith("I see no purple cup.")
 
 
+def test_a_colour_read_outside_the_parser_fits_each_colour_it_accepts() -> None:
+    def salmon(nearest: str) -> SlotBelief:
+        b = belief("pour it into the salmon bowl", kind="bowl", color=nearest)
+        return SlotBelief(b.text, b.probs, {**b.words, "color": "salmon"},
+                          {"color": frozenset({"red", "pink"})})  # fmt: skip
+
+    def bowls(*colors: str) -> list[Seen]:
+        return seen("cup-red", *(f"bowl-small-round-{c}" for c in colors))
+
+    # a pink and a green bowl: only the pink one is salmon-like, though "red" is the reading
+    g = ground(salmon("red"), "pour", bowls("pink", "green"))
+    assert (g.status, g.target) == ("ok", "bowl-small-round-pink")
+    assert ground(salmon("red"), "pour", bowls("red", "pink")).status == "ambiguous"
+    g = ground(salmon("red"), "pour", bowls("blue", "green"))
+    assert g.status == "no_match"
+    assert g.message.startswith("I see no salmon bowl.")  # the person's word, not "red"
+
+
 def test_two_fitting_cups_are_ambiguous_and_the_question_tells_them_apart() -> None:
     g = ground(belief(kind="cup"), "pick", TWO_CUPS)
     assert g.status == "ambiguous" and set(g.matches) == {"cup-red", "cup-blue"}

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
@@ -27,7 +27,7 @@ import torch
 from torch import nn
 
 from langpolicy.errors import CheckpointError, InvalidInputError
-from langpolicy.grounding.colors import tabletop_color
+from langpolicy.grounding.colors import tabletop_color, tabletop_colors
 from langpolicy.lang.encoders import MINILM_DIM, minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS
 from langpolicy.lang.tokenize import check_sentence, tokenize
@@ -52,6 +52,9 @@ class SlotBelief:
     text: str
     probs: Mapping[str, Mapping[str, float]]
     words: Mapping[str, str]
+    accepts: Mapping[str, frozenset[str]] = field(default_factory=dict)
+    """Slots read outside the parser, with every value they fit: a colour word it never saw
+    fits each tabletop colour it looks like (`grounding.colors.tabletop_colors`)."""
 
     def value(self, slot: str) -> str:
         """The most probable value of `slot`."""
@@ -131,17 +134,19 @@ class Grounder:
                 for j, k in enumerate(SLOTS)
             }
             words = {k: _word_at(tokens[i], alpha[i, j].numpy()) for j, k in enumerate(SLOTS)}
+            accepts = {}
             seen_color = self._unknown_color(text)
             if seen_color is not None:
-                name, value = seen_color
-                p["color"] = {v: float(v == value) for v in SLOT_VALUES["color"]}
+                name, values, nearest = seen_color
+                p["color"] = {v: float(v == nearest) for v in SLOT_VALUES["color"]}
                 words["color"] = name
-            out.append(SlotBelief(text, p, words))
+                accepts["color"] = values
+            out.append(SlotBelief(text, p, words, accepts))
         return out
 
-    def _unknown_color(self, text: str) -> tuple[str, str] | None:
+    def _unknown_color(self, text: str) -> tuple[str, frozenset[str], str] | None:
         """The first colour name (one or two words) in `text` that has a word the parser
-        never saw, with the tabletop colour it looks like."""
+        never saw, with the tabletop colours it fits and the one it looks like most."""
         if not self.vocabulary:
             return None
         words = tokenize(text, max_words=10**6)
@@ -149,9 +154,9 @@ class Grounder:
             if word in self.vocabulary:
                 continue
             for name in (" ".join(words[j - 1 : j + 1]), " ".join(words[j : j + 2]), word):
-                value = tabletop_color(name) if name else None
-                if value is not None:
-                    return name, value
+                values = tabletop_colors(name) if name else None
+                if values is not None:
+                    return name, values, tabletop_color(name) or "other"
         return None
 
 

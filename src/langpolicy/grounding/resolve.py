@@ -5,7 +5,8 @@ object is the probability that every slot the sentence fills agrees with it:
 
     fit(o) = P(kind in {kind(o), none}) * prod_f P(f in {f(o), none})   f = color, size, shape
 
-(a feature the object lacks, such as a cup's size, agrees with any tabletop value). An
+(a feature the object lacks, such as a cup's size, agrees with any tabletop value; a slot
+read outside the parser, `SlotBelief.accepts`, agrees with each value it fits). An
 object fits when fit(o) >= FIT_THRESHOLD. Only objects the sub-task can act on compete: cups
 for a pick, bowls for a pour. None fits: "no_match"; several: "ambiguous"; one: "ok".
 """
@@ -110,7 +111,9 @@ def fit(belief: SlotBelief, cls: ObjectClass) -> float:
     total = p["kind"][cls.kind] + p["kind"]["none"]
     for f in FEATURES:
         value = cls.features()[f]
-        if value is None:
+        if f in belief.accepts and value is not None:
+            total *= float(value in belief.accepts[f])
+        elif value is None:
             total *= 1.0 - p[f].get("other", 0.0)
         else:
             total *= p[f][value] + p[f]["none"]
@@ -194,7 +197,7 @@ def _asked(belief: SlotBelief, kind: str) -> str:
     words = []
     for slot in ("size", "color", "shape"):
         value = belief.value(slot)
-        if value == "other":
+        if value == "other" or slot in belief.accepts:  # the person's own word
             words.append(belief.words[slot])
         elif value != "none":
             words.append(value)
