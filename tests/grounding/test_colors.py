@@ -9,6 +9,7 @@ import pytest
 from langpolicy.grounding.colors import (
     ACHROMATIC_CHROMA,
     COLOR_MARGIN,
+    nearest_seen,
     srgb_to_lab,
     tabletop_color,
     tabletop_colors,
@@ -62,3 +63,10 @@ def test_a_colour_past_the_margin_fits_only_its_nearest() -> None:
 def test_colour_sets_of_achromatic_and_non_colour_words() -> None:
     assert tabletop_colors("grey") == {"other"}
     assert tabletop_colors("please") is None
+
+
+def test_the_nearest_seen_colour_within_the_margin() -> None:
+    assert nearest_seen("salmon", ["pink", "green"]) == "pink"
+    assert nearest_seen("salmon", ["pink", "red"]) == "red"
+    assert nearest_seen("salmon", ["yellow", "green"]) is None  # yellow: 42.8 past the nearest
+    assert nearest_seen("grey", ["red"]) is None

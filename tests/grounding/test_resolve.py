@@ -10,6 +10,8 @@ from langpolicy.errors import InvalidInputError
 from langpolicy.grounding.parser import SlotBelief
 from langpolicy.grounding.resolve import (
     FIT_THRESHOLD,
+    WINNER_FLOOR,
+    WINNER_RATIO,
     Seen,
     choice_instruction,
     fit,
@@ -79,22 +81,38 @@ def test_a_colour_of_no_tabletop_object_is_named_by_the_word_used() -> None:
     assert g.message.startswith("I see no purple cup.")
 
 
-def test_a_colour_read_outside_the_parser_fits_each_colour_it_accepts() -> None:
-    def salmon(nearest: str) -> SlotBelief:
-        b = belief("pour it into the salmon bowl", kind="bowl", color=nearest)
-        return SlotBelief(b.text, b.probs, {**b.words, "color": "salmon"},
-                          {"color": frozenset({"red", "pink"})})  # fmt: skip
+def test_a_colour_word_the_parser_never_saw_names_the_seen_colour_it_looks_most_like() -> None:
+    # "salmon" (xkcd #ff796c) lies 33.1 dE from the table's red, 47.8 from its pink (within
+    # the 20 margin of the nearest), 75.9 from its yellow and farther from green and blue
+    def salmon() -> SlotBelief:
+        b = belief("pour it into the salmon bowl", kind="bowl", color="red")
+        return SlotBelief(b.text, b.probs, {**b.words, "color": "salmon"}, "salmon")
 
     def bowls(*colors: str) -> list[Seen]:
         return seen("cup-red", *(f"bowl-small-round-{c}" for c in colors))
 
-    # a pink and a green bowl: only the pink one is salmon-like, though "red" is the reading
-    g = ground(salmon("red"), "pour", bowls("pink", "green"))
+    g = ground(salmon(), "pour", bowls("pink", "green"))  # no red bowl: the pink one
     assert (g.status, g.target) == ("ok", "bowl-small-round-pink")
-    assert ground(salmon("red"), "pour", bowls("red", "pink")).status == "ambiguous"
-    g = ground(salmon("red"), "pour", bowls("blue", "green"))
+    g = ground(salmon(), "pour", bowls("red", "pink"))  # both: the nearer, red
+    assert (g.status, g.target) == ("ok", "bowl-small-round-red")
+    g = ground(salmon(), "pour", bowls("blue", "green", "yellow"))  # none within the margin
     assert g.status == "no_match"
     assert g.message.startswith("I see no salmon bowl.")  # the person's word, not "red"
+
+
+def test_a_clear_winner_below_the_threshold_on_both_sides_of_its_edges() -> None:
+    assert (WINNER_FLOOR, WINNER_RATIO) == (0.2, 1 / 3)
+
+    def status(red: float, blue: float) -> tuple[str, str | None]:
+        rest = 1.0 - red - blue
+        g = ground(belief(kind="cup", color={"red": red, "blue": blue, "green": rest}),
+                   "pick", TWO_CUPS)  # fmt: skip
+        return g.status, g.target
+
+    assert status(0.30, 0.09) == ("ok", "cup-red")  # 0.09 <= 0.30 / 3
+    assert status(0.30, 0.11) == ("no_match", None)  # 0.11 > 0.30 / 3
+    assert status(0.20, 0.0) == ("ok", "cup-red")  # at the floor
+    assert status(0.19, 0.0) == ("no_match", None)  # below it
 
 
 def test_two_fitting_cups_are_ambiguous_and_the_question_tells_them_apart() -> None:

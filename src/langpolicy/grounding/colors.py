@@ -9,10 +9,11 @@ CSS's 148 (`CSS4_COLORS`), and compared with the tabletop's own colours
 
     dE(c1, c2) = || Lab(c1) - Lab(c2) ||          (CIE76)
 
-The nearest tabletop colour names it; every tabletop colour within `COLOR_MARGIN` of the
-nearest also fits it, since a colour between two of the table's ("salmon", between its pink
-and its red) may mean either, and the scene decides (one fits: that one; both: a question).
-A colour with chroma below `ACHROMATIC_CHROMA` (black, white, greys) is "other", since every
+The nearest tabletop colour names it. Against a scene, it refers to the colour on the table
+that it looks most like, as a person says "the salmon bowl" of the pinkest bowl in view
+(`nearest_seen`), provided that colour lies within `COLOR_MARGIN` of the name's nearest
+tabletop colour ("salmon" is nearer the table's red, 33, than its pink, 48). A colour with
+chroma below `ACHROMATIC_CHROMA` (black, white, greys) is "other", since every
 tabletop colour is saturated. Of the 47 training
 colour words of the parser found in the survey, CIE76 puts 45 with their own colour ("light
 blue" and "sky blue" land nearer the tabletop's pink, which is lighter than its blue); a
@@ -22,7 +23,7 @@ are read this way.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from functools import cache
 from typing import Final
 
@@ -37,7 +38,7 @@ COLOR_MARGIN: Final[float] = 20.0
 """dE (CIE76) beyond the nearest tabletop colour within which another tabletop colour also
 fits a colour name. The parser's own training colour words found in the survey lie at most
 17.5 beyond their nearest ("light blue": 70.4 from the table's pink, 87.9 from its blue; the
-rest 0 but "sky blue", 6.3): 20 is that rounded up, so the rule fits each of them to its
+rest 0 but "sky blue", 6.3): 20 is that rounded up, so the rule lets each of them name its
 labelled colour."""
 _WHITE_D65: Final = np.array([0.95047, 1.0, 1.08883])
 _SRGB_TO_XYZ: Final = np.array(
@@ -91,6 +92,15 @@ def tabletop_colors(name: str) -> frozenset[str] | None:
         return frozenset({"other"})
     nearest = min(distances.values())
     return frozenset(k for k, d in distances.items() if d <= nearest + COLOR_MARGIN)
+
+
+def nearest_seen(name: str, seen: Collection[str]) -> str | None:
+    """The colour among `seen` (tabletop colour names) that the colour name `name` looks
+    most like, if it is one that `name` fits (`tabletop_colors`); None when none is."""
+    fits = tabletop_colors(name) or frozenset()
+    distances = _distances(name) or {}
+    candidates = [c for c in seen if c in fits and c in distances]
+    return min(candidates, key=lambda c: distances[c]) if candidates else None
 
 
 def _distances(name: str) -> dict[str, float] | None:

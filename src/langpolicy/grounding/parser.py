@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
 
@@ -27,7 +27,7 @@ import torch
 from torch import nn
 
 from langpolicy.errors import CheckpointError, InvalidInputError
-from langpolicy.grounding.colors import tabletop_color, tabletop_colors
+from langpolicy.grounding.colors import tabletop_color
 from langpolicy.lang.encoders import MINILM_DIM, minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS
 from langpolicy.lang.tokenize import check_sentence, tokenize
@@ -52,9 +52,10 @@ class SlotBelief:
     text: str
     probs: Mapping[str, Mapping[str, float]]
     words: Mapping[str, str]
-    accepts: Mapping[str, frozenset[str]] = field(default_factory=dict)
-    """Slots read outside the parser, with every value they fit: a colour word it never saw
-    fits each tabletop colour it looks like (`grounding.colors.tabletop_colors`)."""
+    color_word: str | None = None
+    """A colour name with a word the parser never saw. The colour slot then holds the
+    tabletop colour it looks like most, and grounding reads it against the colours on the
+    table (`grounding.colors.nearest_seen`)."""
 
     def value(self, slot: str) -> str:
         """The most probable value of `slot`."""
@@ -134,19 +135,17 @@ class Grounder:
                 for j, k in enumerate(SLOTS)
             }
             words = {k: _word_at(tokens[i], alpha[i, j].numpy()) for j, k in enumerate(SLOTS)}
-            accepts = {}
             seen_color = self._unknown_color(text)
             if seen_color is not None:
-                name, values, nearest = seen_color
-                p["color"] = {v: float(v == nearest) for v in SLOT_VALUES["color"]}
+                name, value = seen_color
+                p["color"] = {v: float(v == value) for v in SLOT_VALUES["color"]}
                 words["color"] = name
-                accepts["color"] = values
-            out.append(SlotBelief(text, p, words, accepts))
+            out.append(SlotBelief(text, p, words, seen_color[0] if seen_color else None))
         return out
 
-    def _unknown_color(self, text: str) -> tuple[str, frozenset[str], str] | None:
+    def _unknown_color(self, text: str) -> tuple[str, str] | None:
         """The first colour name (one or two words) in `text` that has a word the parser
-        never saw, with the tabletop colours it fits and the one it looks like most."""
+        never saw, with the tabletop colour it looks like."""
         if not self.vocabulary:
             return None
         words = tokenize(text, max_words=10**6)
@@ -154,9 +153,9 @@ class Grounder:
             if word in self.vocabulary:
                 continue
             for name in (" ".join(words[j - 1 : j + 1]), " ".join(words[j : j + 2]), word):
-                values = tabletop_colors(name) if name else None
-                if values is not None:
-                    return name, values, tabletop_color(name) or "other"
+                value = tabletop_color(name) if name else None
+                if value is not None:
+                    return name, value
         return None
 
 

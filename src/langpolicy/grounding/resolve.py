@@ -5,10 +5,15 @@ object is the probability that every slot the sentence fills agrees with it:
 
     fit(o) = P(kind in {kind(o), none}) * prod_f P(f in {f(o), none})   f = color, size, shape
 
-(a feature the object lacks, such as a cup's size, agrees with any tabletop value; a slot
-read outside the parser, `SlotBelief.accepts`, agrees with each value it fits). An
-object fits when fit(o) >= FIT_THRESHOLD. Only objects the sub-task can act on compete: cups
-for a pick, bowls for a pour. None fits: "no_match"; several: "ambiguous"; one: "ok".
+(a feature the object lacks, such as a cup's size, agrees with any tabletop value; a colour
+word the parser never saw agrees with the seen colour it looks most like,
+`colors.nearest_seen`, and with no other). Only objects the sub-task can act on compete:
+cups for a pick, bowls for a pour. An object fits when fit(o) >= FIT_THRESHOLD. When none
+does, a clear winner is still taken: the best object, if its fit reaches `WINNER_FLOOR` and
+every other's is at most `WINNER_RATIO` of it, since then the sentence can only be about
+that one, and the doubt lies in words the parser reads poorly ("the basin that is circular
+should receive a dash": the colour slot spread over five values, the one round bowl at
+0.39, the square ones at 0). None fits: "no_match"; several: "ambiguous"; one: "ok".
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from typing import Any, Final
 import numpy as np
 
 from langpolicy.errors import InvalidInputError, unknown
+from langpolicy.grounding.colors import nearest_seen
 from langpolicy.grounding.parser import SlotBelief
 from langpolicy.lang.describe import FEATURES, minimal_features
 from langpolicy.lang.slots import SUBTASKS
@@ -28,6 +34,11 @@ from langpolicy.sim.objects import OBJECT_CLASSES, ObjectClass
 
 FIT_THRESHOLD: Final[float] = 0.5
 """An object fits the sentence when its fit probability reaches this."""
+WINNER_FLOOR: Final[float] = 0.2
+WINNER_RATIO: Final[float] = 1 / 3
+"""A clear winner, when no object reaches FIT_THRESHOLD: fit >= WINNER_FLOOR and every other
+object's fit <= WINNER_RATIO times its own. Chosen among three settings (none; 0.25 and 1/2;
+0.2 and 1/3) on 200 validation scenes with held-out words (docs/grounding.md)."""
 KIND_OF: Final[dict[str, str]] = {"pick": "cup", "pour": "bowl"}
 """The kind of object each sub-task acts on."""
 STATUSES: Final[tuple[str, ...]] = ("ok", "no_match", "ambiguous")
@@ -105,14 +116,15 @@ def seen_from_slots(ids: Sequence[str], features: np.ndarray, mask: np.ndarray) 
     ]
 
 
-def fit(belief: SlotBelief, cls: ObjectClass) -> float:
-    """The probability that every slot of `belief` agrees with an object of class `cls`."""
+def fit(belief: SlotBelief, cls: ObjectClass, colors: frozenset[str] | None = None) -> float:
+    """The probability that every slot of `belief` agrees with an object of class `cls`;
+    `colors`, when given, are the colours that the sentence's colour word agrees with."""
     p = belief.probs
     total = p["kind"][cls.kind] + p["kind"]["none"]
     for f in FEATURES:
         value = cls.features()[f]
-        if f in belief.accepts and value is not None:
-            total *= float(value in belief.accepts[f])
+        if f == "color" and colors is not None:
+            total *= float(value in colors)
         elif value is None:
             total *= 1.0 - p[f].get("other", 0.0)
         else:
@@ -126,10 +138,12 @@ def ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
         raise unknown("sub-task", subtask, SUBTASKS)
     kind = KIND_OF[subtask]
     mine = sorted((s for s in seen if s.cls.kind == kind), key=lambda s: s.x)
-    fits = {s.id: fit(belief, s.cls) for s in mine}
-    matches = tuple(
-        sorted((i for i, v in fits.items() if v >= FIT_THRESHOLD), key=lambda i: -fits[i])
-    )
+    colors = None
+    if belief.color_word is not None:
+        near = nearest_seen(belief.color_word, {str(s.cls.color) for s in mine})
+        colors = frozenset({near} if near else ())
+    fits = {s.id: fit(belief, s.cls, colors) for s in mine}
+    matches = _matches(fits)
     quantity = _quantity(belief) if subtask == "pour" else None
     if len(matches) == 1:
         target = next(s for s in mine if s.id == matches[0])
@@ -153,6 +167,18 @@ def ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
         belief.text, subtask, "ambiguous", None, matches, fits, quantity, message, None,
         choices, belief,
     )  # fmt: skip
+
+
+def _matches(fits: dict[str, float]) -> tuple[str, ...]:
+    """The ids that fit, best first: those at FIT_THRESHOLD or above, else a clear winner."""
+    ranked = sorted(fits, key=lambda i: -fits[i])
+    matches = tuple(i for i in ranked if fits[i] >= FIT_THRESHOLD)
+    if matches or not ranked:
+        return matches
+    best, rest = fits[ranked[0]], [fits[i] for i in ranked[1:]]
+    if best >= WINNER_FLOOR and all(v <= WINNER_RATIO * best for v in rest):
+        return (ranked[0],)
+    return ()
 
 
 def _quantity(belief: SlotBelief) -> str:
@@ -197,7 +223,7 @@ def _asked(belief: SlotBelief, kind: str) -> str:
     words = []
     for slot in ("size", "color", "shape"):
         value = belief.value(slot)
-        if value == "other" or slot in belief.accepts:  # the person's own word
+        if value == "other" or (slot == "color" and belief.color_word):  # the person's word
             words.append(belief.words[slot])
         elif value != "none":
             words.append(value)
