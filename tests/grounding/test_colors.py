@@ -6,14 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from langpolicy.grounding.colors import (
-    ACHROMATIC_CHROMA,
-    COLOR_MARGIN,
-    nearest_seen,
-    srgb_to_lab,
-    tabletop_color,
-    tabletop_colors,
-)
+from langpolicy.grounding.colors import ACHROMATIC_CHROMA, srgb_to_lab, tabletop_color
 
 
 def test_srgb_to_lab_matches_the_textbook_values() -> None:
@@ -41,32 +34,3 @@ def test_achromatic_colours_are_other_on_both_sides_of_the_chroma_edge() -> None
 def test_a_word_that_is_no_colour_name_gives_none() -> None:
     assert tabletop_color("cup") is None
     assert tabletop_color("please") is None
-
-
-def test_a_colour_between_two_of_the_tables_fits_both_within_the_margin() -> None:
-    # dE by hand from the xkcd sRGB values and the table's colours (CIE76):
-    # salmon #ff796c: red 33.1, pink 47.8 (14.7 beyond the nearest: inside the margin)
-    assert COLOR_MARGIN == 20.0
-    assert tabletop_color("salmon") == "red"
-    assert tabletop_colors("salmon") == {"red", "pink"}
-    # light blue #95d0fc: pink 70.4, blue 87.9 (17.5 beyond: inside)
-    assert tabletop_colors("light blue") == {"pink", "blue"}
-
-
-def test_a_colour_past_the_margin_fits_only_its_nearest() -> None:
-    # lavender #c79fef: pink 36.1, blue 60.4 (24.3 beyond: outside)
-    assert tabletop_colors("lavender") == {"pink"}
-    # coral #fc5a50: red 19.4, pink 55.0 (35.6 beyond)
-    assert tabletop_colors("coral") == {"red"}
-
-
-def test_colour_sets_of_achromatic_and_non_colour_words() -> None:
-    assert tabletop_colors("grey") == {"other"}
-    assert tabletop_colors("please") is None
-
-
-def test_the_nearest_seen_colour_within_the_margin() -> None:
-    assert nearest_seen("salmon", ["pink", "green"]) == "pink"
-    assert nearest_seen("salmon", ["pink", "red"]) == "red"
-    assert nearest_seen("salmon", ["yellow", "green"]) is None  # yellow: 42.8 past the nearest
-    assert nearest_seen("grey", ["red"]) is None

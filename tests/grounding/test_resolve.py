@@ -81,23 +81,16 @@ def test_a_colour_of_no_tabletop_object_is_named_by_the_word_used() -> None:
     assert g.message.startswith("I see no purple cup.")
 
 
-def test_a_colour_word_the_parser_never_saw_names_the_seen_colour_it_looks_most_like() -> None:
-    # "salmon" (xkcd #ff796c) lies 33.1 dE from the table's red, 47.8 from its pink (within
-    # the 20 margin of the nearest), 75.9 from its yellow and farther from green and blue
-    def salmon() -> SlotBelief:
-        b = belief("pour it into the salmon bowl", kind="bowl", color="red")
-        return SlotBelief(b.text, b.probs, {**b.words, "color": "salmon"}, "salmon")
-
-    def bowls(*colors: str) -> list[Seen]:
-        return seen("cup-red", *(f"bowl-small-round-{c}" for c in colors))
-
-    g = ground(salmon(), "pour", bowls("pink", "green"))  # no red bowl: the pink one
-    assert (g.status, g.target) == ("ok", "bowl-small-round-pink")
-    g = ground(salmon(), "pour", bowls("red", "pink"))  # both: the nearer, red
-    assert (g.status, g.target) == ("ok", "bowl-small-round-red")
-    g = ground(salmon(), "pour", bowls("blue", "green", "yellow"))  # none within the margin
+def test_a_colour_word_the_parser_never_saw_is_named_by_that_word() -> None:
+    # the colour survey reads "salmon" as the table's red (grounding.colors); asking about
+    # it says the person's word, not "red"
+    b = belief("pour it into the salmon bowl", kind="bowl", color="red")
+    salmon = SlotBelief(b.text, b.probs, {**b.words, "color": "salmon"}, "salmon")
+    g = ground(salmon, "pour", seen("cup-red", "bowl-small-round-pink", "bowl-small-round-green"))
     assert g.status == "no_match"
-    assert g.message.startswith("I see no salmon bowl.")  # the person's word, not "red"
+    assert g.message.startswith("I see no salmon bowl. On the table: a small pink round bowl")
+    g = ground(salmon, "pour", seen("cup-red", "bowl-small-round-pink", "bowl-small-round-red"))
+    assert (g.status, g.target) == ("ok", "bowl-small-round-red")
 
 
 def test_a_clear_winner_below_the_threshold_on_both_sides_of_its_edges() -> None:

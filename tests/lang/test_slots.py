@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from langpolicy.errors import InvalidInputError
-from langpolicy.lang.slots import OTHER_COLORS, PARSER_WORDS, SLOT_VALUES, sample_reference
+from langpolicy.lang.slots import (
+    OTHER_COLORS,
+    PARSER_WORDS,
+    SLOT_VALUES,
+    VALIDATION_WORDS,
+    sample_reference,
+)
 from langpolicy.lang.vocabulary import COLOR_WORDS, HELDOUT_WORDS
 
 
@@ -52,6 +58,25 @@ def test_a_labelled_colour_is_named_by_one_of_its_words() -> None:
         else:
             every = [w for c in COLOR_WORDS.values() for w in c.all_words]
             assert not any(_has(ref.text, w) for w in every), ref.text
+
+
+def test_validation_words_are_neither_training_nor_heldout_words() -> None:
+    rng = np.random.default_rng(4)
+    training = " ".join(sample_reference(rng, ("pick", "pour")[i % 2]).text for i in range(3000))
+    heldout = " ".join(sample_reference(rng, "pour", heldout=True).text for _ in range(500))
+    for word in (w for words in VALIDATION_WORDS.values() for w in words):
+        assert not _has(training, word) and not _has(heldout, word), word
+
+
+def test_validation_references_use_validation_words_for_the_slots_they_label() -> None:
+    rng = np.random.default_rng(5)
+    for i in range(300):
+        ref = sample_reference(rng, ("pick", "pour")[i % 2], validation=True)
+        for value in (ref.labels["size"], ref.labels["shape"]):  # quantity: "empty it", "it all"
+            if value != "none":
+                assert any(_has(ref.text, w) for w in VALIDATION_WORDS[value]), ref.text
+    with pytest.raises(InvalidInputError, match="not both"):
+        sample_reference(rng, "pick", heldout=True, validation=True)
 
 
 def test_an_unknown_subtask_is_refused() -> None:

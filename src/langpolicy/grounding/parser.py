@@ -53,9 +53,8 @@ class SlotBelief:
     probs: Mapping[str, Mapping[str, float]]
     words: Mapping[str, str]
     color_word: str | None = None
-    """A colour name with a word the parser never saw. The colour slot then holds the
-    tabletop colour it looks like most, and grounding reads it against the colours on the
-    table (`grounding.colors.nearest_seen`)."""
+    """A colour name with a word the parser never saw ("salmon"): the colour slot then holds
+    the tabletop colour it looks like (`grounding.colors`), and messages use the word."""
 
     def value(self, slot: str) -> str:
         """The most probable value of `slot`."""

@@ -5,13 +5,12 @@ object is the probability that every slot the sentence fills agrees with it:
 
     fit(o) = P(kind in {kind(o), none}) * prod_f P(f in {f(o), none})   f = color, size, shape
 
-(a feature the object lacks, such as a cup's size, agrees with any tabletop value; a colour
-word the parser never saw agrees with the seen colour it looks most like,
-`colors.nearest_seen`, and with no other). Only objects the sub-task can act on compete:
-cups for a pick, bowls for a pour. An object fits when fit(o) >= FIT_THRESHOLD. When none
-does, a clear winner is still taken: the best object, if its fit reaches `WINNER_FLOOR` and
-every other's is at most `WINNER_RATIO` of it, since then the sentence can only be about
-that one, and the doubt lies in words the parser reads poorly ("the basin that is circular
+(a feature the object lacks, such as a cup's size, agrees with any tabletop value). Only
+objects the sub-task can act on compete: cups for a pick, bowls for a pour. An object fits
+when fit(o) >= FIT_THRESHOLD. When none does, a clear winner is still taken: the best
+object, if its fit reaches `WINNER_FLOOR` and every other's is at most `WINNER_RATIO` of it,
+since then the sentence can only be about that one, and the doubt lies in words the parser
+reads poorly ("the basin that is circular
 should receive a dash": the colour slot spread over five values, the one round bowl at
 0.39, the square ones at 0). None fits: "no_match"; several: "ambiguous"; one: "ok".
 """
@@ -25,7 +24,6 @@ from typing import Any, Final
 import numpy as np
 
 from langpolicy.errors import InvalidInputError, unknown
-from langpolicy.grounding.colors import nearest_seen
 from langpolicy.grounding.parser import SlotBelief
 from langpolicy.lang.describe import FEATURES, minimal_features
 from langpolicy.lang.slots import SUBTASKS
@@ -38,7 +36,8 @@ WINNER_FLOOR: Final[float] = 0.2
 WINNER_RATIO: Final[float] = 1 / 3
 """A clear winner, when no object reaches FIT_THRESHOLD: fit >= WINNER_FLOOR and every other
 object's fit <= WINNER_RATIO times its own. Chosen among three settings (none; 0.25 and 1/2;
-0.2 and 1/3) on 200 validation scenes with held-out words (docs/grounding.md)."""
+0.2 and 1/3) on 200 validation scenes (seeds from 900,000) with held-out words
+(docs/grounding.md)."""
 KIND_OF: Final[dict[str, str]] = {"pick": "cup", "pour": "bowl"}
 """The kind of object each sub-task acts on."""
 STATUSES: Final[tuple[str, ...]] = ("ok", "no_match", "ambiguous")
@@ -116,16 +115,13 @@ def seen_from_slots(ids: Sequence[str], features: np.ndarray, mask: np.ndarray) 
     ]
 
 
-def fit(belief: SlotBelief, cls: ObjectClass, colors: frozenset[str] | None = None) -> float:
-    """The probability that every slot of `belief` agrees with an object of class `cls`;
-    `colors`, when given, are the colours that the sentence's colour word agrees with."""
+def fit(belief: SlotBelief, cls: ObjectClass) -> float:
+    """The probability that every slot of `belief` agrees with an object of class `cls`."""
     p = belief.probs
     total = p["kind"][cls.kind] + p["kind"]["none"]
     for f in FEATURES:
         value = cls.features()[f]
-        if f == "color" and colors is not None:
-            total *= float(value in colors)
-        elif value is None:
+        if value is None:
             total *= 1.0 - p[f].get("other", 0.0)
         else:
             total *= p[f][value] + p[f]["none"]
@@ -138,11 +134,7 @@ def ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
         raise unknown("sub-task", subtask, SUBTASKS)
     kind = KIND_OF[subtask]
     mine = sorted((s for s in seen if s.cls.kind == kind), key=lambda s: s.x)
-    colors = None
-    if belief.color_word is not None:
-        near = nearest_seen(belief.color_word, {str(s.cls.color) for s in mine})
-        colors = frozenset({near} if near else ())
-    fits = {s.id: fit(belief, s.cls, colors) for s in mine}
+    fits = {s.id: fit(belief, s.cls) for s in mine}
     matches = _matches(fits)
     quantity = _quantity(belief) if subtask == "pour" else None
     if len(matches) == 1:

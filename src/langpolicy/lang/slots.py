@@ -11,7 +11,9 @@ The corpus uses the generator's sentence structures and synonym classes, and the
 policy's own generator must avoid because its bag-of-words reading would confuse them
 ("a small amount" shares "small" with the size words, "part of it" shares "of it" with
 "all of it"). The parser reads words in context (MiniLM), so for it they are plain
-training words. Held-out words stay held out: ``heldout=False`` never uses one.
+training words. Held-out words stay held out: ``heldout=False`` never uses one. A third set,
+`VALIDATION_WORDS`, is in neither: it is for choosing among parsers (which encoder layer)
+without looking at the held-out words.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import Final, Literal
 import numpy as np
 
 from langpolicy.constants import BOWL_COLORS, CUP_COLORS
-from langpolicy.errors import unknown
+from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.lang.templates import (
     PICK_TEMPLATES,
     PhrasePattern,
@@ -122,6 +124,22 @@ PARSER_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
     }
 )
 """Extra training words for the parser, by synonym-class or value name."""
+VALIDATION_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
+    {
+        "cup noun": ("goblet", "flask"),
+        "bowl noun": ("pot", "trough"),
+        "other object": ("pen", "cloth"),
+        "large": ("massive", "oversized"),
+        "small": ("wee", "undersized"),
+        "round": ("oval", "ring shaped"),
+        "square": ("cubic", "box shaped"),
+        "some": ("a smidgen", "a drop", "a tad"),
+        "all": ("the total contents", "every drop", "the whole amount"),
+    }
+)
+"""Words for selecting a parser, by synonym-class or value name: never in its training
+corpus, never among the held-out words. Classes without any (the colours, read by the
+colour survey when unknown; the verbs, which fill no slot) keep their training words."""
 
 EXTRA_PICK: Final[tuple[Template, ...]] = tuple(
     Template(t)
@@ -172,24 +190,33 @@ def _draw(rng: np.random.Generator, options: tuple[str, ...]) -> str:
     return options[int(rng.integers(len(options)))]
 
 
-def _words(cls: SynonymClass, extra: tuple[str, ...], heldout: bool) -> tuple[str, ...]:
-    return cls.heldout_words if heldout else (*cls.words, *extra)
+Split = Literal["train", "validation", "heldout"]
 
 
-def _value_words(feature: str, value: str, heldout: bool) -> tuple[str, ...]:
+def _words(cls: SynonymClass, extra: tuple[str, ...], split: Split) -> tuple[str, ...]:
+    """The words of `cls` (with the parser's `extra` training words) for `split`."""
+    if split == "heldout":
+        return cls.heldout_words
+    training = (*cls.words, *extra)
+    if split == "validation":
+        return VALIDATION_WORDS.get(cls.name, training)
+    return training
+
+
+def _value_words(feature: str, value: str, split: Split) -> tuple[str, ...]:
     if value == "other":
-        return _words(OTHER_COLORS, (), heldout)
+        return _words(OTHER_COLORS, (), split)
     table = {"color": COLOR_WORDS, "size": SIZE_WORDS, "shape": SHAPE_WORDS}[feature]
-    return _words(table[value], PARSER_WORDS.get(value, ()), heldout)
+    return _words(table[value], PARSER_WORDS.get(value, ()), split)
 
 
-def _noun_words(kind: str, heldout: bool) -> tuple[str, ...]:
+def _noun_words(kind: str, split: Split) -> tuple[str, ...]:
     if kind == "none":
         return ANY_NOUNS
     if kind == "other":
-        return _words(OTHER_NOUNS, (), heldout)
+        return _words(OTHER_NOUNS, (), split)
     cls = CUP_NOUNS if kind == "cup" else BOWL_NOUNS
-    return _words(cls, PARSER_WORDS[kind], heldout)
+    return _words(cls, PARSER_WORDS[kind], split)
 
 
 def _choose_kind(rng: np.random.Generator, subtask: str) -> str:
@@ -199,15 +226,19 @@ def _choose_kind(rng: np.random.Generator, subtask: str) -> str:
 
 
 def sample_reference(
-    rng: np.random.Generator, subtask: Subtask, heldout: bool = False
+    rng: np.random.Generator, subtask: Subtask, heldout: bool = False, validation: bool = False
 ) -> Reference:
     """One labelled sentence for `subtask`, every draw from `rng`.
 
     The slots are drawn first (kind, each feature present or not, its value, the quantity),
     then words for them; ``heldout=True`` draws the held-out word of every slot that has
-    one (at least one per sentence, unless every slot is "none")."""
+    one (at least one per sentence, unless every slot is "none"); ``validation=True`` draws
+    `VALIDATION_WORDS` in the same way instead."""
     if subtask not in SUBTASKS:
         raise unknown("sub-task", subtask, SUBTASKS)
+    if heldout and validation:
+        raise InvalidInputError("a reference draws held-out or validation words, not both")
+    split: Split = "heldout" if heldout else "validation" if validation else "train"
     kind = _choose_kind(rng, subtask)
     labels = {"kind": kind, "color": "none", "size": "none", "shape": "none"}
     p_feature = 0.5 if kind != "cup" else 0.25
@@ -223,27 +254,26 @@ def sample_reference(
     else:
         labels["quantity"] = "none"
     feats = {
-        f: _draw(rng, _value_words(f, labels[f], heldout and labels[f] != "none"))
+        f: _draw(rng, _value_words(f, labels[f], split if labels[f] != "none" else "train"))
         for f in ("color", "size", "shape")
         if labels[f] != "none"
     }
-    use_held = heldout and kind in ("cup", "bowl", "other")
-    noun = _draw(rng, _noun_words(kind, use_held))
+    noun = _draw(rng, _noun_words(kind, split if kind in ("cup", "bowl", "other") else "train"))
     pronoun = kind == "none" and not feats and rng.random() < 0.5
     pattern: PhrasePattern = "adjective" if not feats or rng.random() < 0.7 else "relative"
     phrase = "it" if pronoun else noun_phrase(pattern, noun, **feats)
     if subtask == "pick":
         template = _draw_template(rng, (*PICK_TEMPLATES, *EXTRA_PICK))
-        fills = {"verb": _draw(rng, _words(PICK_VERBS, PARSER_WORDS["pick verb"], heldout))}
+        fills = {"verb": _draw(rng, _words(PICK_VERBS, PARSER_WORDS["pick verb"], split))}
         fills["cup_phrase"] = phrase
     else:
         q = labels["quantity"]
         extra = (*EXTRA_POUR, *EXTRA_POUR_ALL) if q == "all" else EXTRA_POUR
         template = _draw_template(rng, (*pour_templates(q), *extra))
         fills = {
-            "verb": _draw(rng, _words(POUR_VERBS, PARSER_WORDS["pour verb"], heldout)),
-            "quantity": _draw(rng, _words(QUANTITY_WORDS[q], PARSER_WORDS[q], heldout)),
-            "cup_noun": _draw(rng, _words(CUP_NOUNS, (), heldout)),
+            "verb": _draw(rng, _words(POUR_VERBS, PARSER_WORDS["pour verb"], split)),
+            "quantity": _draw(rng, _words(QUANTITY_WORDS[q], PARSER_WORDS[q], split)),
+            "cup_noun": _draw(rng, _words(CUP_NOUNS, (), split)),
             "bowl_phrase": phrase,
         }
     text = template.render(fills)
