@@ -35,8 +35,8 @@ FIT_THRESHOLD: Final[float] = 0.5
 WINNER_FLOOR: Final[float] = 0.2
 WINNER_RATIO: Final[float] = 1 / 3
 """A clear winner, when no object reaches FIT_THRESHOLD: fit >= WINNER_FLOOR and every other
-object's fit <= WINNER_RATIO times its own. Chosen among three settings (none; 0.25 and 1/2;
-0.2 and 1/3) on 200 validation scenes (seeds from 900,000) with held-out words
+object's fit <= WINNER_RATIO times its own. Chosen among four settings (none; 0.25 and 1/2;
+0.2 and 1/3; 0.1 and 1/4) on 200 validation scenes (seeds from 900,000) with held-out words
 (docs/grounding.md)."""
 KIND_OF: Final[dict[str, str]] = {"pick": "cup", "pour": "bowl"}
 """The kind of object each sub-task acts on."""
