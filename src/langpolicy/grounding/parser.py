@@ -50,6 +50,9 @@ class SlotBelief:
     text: str
     probs: Mapping[str, Mapping[str, float]]
     words: Mapping[str, str]
+    color_word: str | None = None
+    """A colour name with a word the parser never saw ("salmon"): the colour slot then holds
+    the tabletop colour it looks like (`grounding.colors`), and messages use the word."""
 
     def value(self, slot: str) -> str:
         """The most probable value of `slot`."""
@@ -134,7 +137,7 @@ class Grounder:
                 name, value = seen_color
                 p["color"] = {v: float(v == value) for v in SLOT_VALUES["color"]}
                 words["color"] = name
-            out.append(SlotBelief(text, p, words))
+            out.append(SlotBelief(text, p, words, seen_color[0] if seen_color else None))
         return out
 
     def _unknown_color(self, text: str) -> tuple[str, str] | None:
