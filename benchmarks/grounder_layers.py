@@ -28,6 +28,7 @@ from torch import nn
 from langpolicy.grounding.parser import SlotParser
 from langpolicy.lang.encoders import _minilm
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS, SUBTASKS, Reference, sample_reference
+from langpolicy.provenance import stamped
 
 CHOICES: tuple[tuple[int, ...], ...] = ((1,), (2,), (3,), (6,), (1, 6), (1, 3, 6))
 LAYERS = tuple(sorted({layer for c in CHOICES for layer in c}))
@@ -147,7 +148,7 @@ def main() -> None:
             print(f"{name:<8} {split.split('_')[0]:<11} {row}")
     record = {"config": vars(args), "results": results, "seconds": round(time.perf_counter() - t0)}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(record, indent=1))
+    Path(args.out).write_text(json.dumps(stamped(record), indent=1))
     best = max(results, key=lambda k: results[k]["validation_words"]["all"])
     print(f"best_on_validation_words: {best}")
     for name, r in results.items():
