@@ -53,16 +53,14 @@ def child(seed: int) -> None:
     pick, pour = generated_texts(langpolicy.make_scene(seed))
     episode = langpolicy.run_episode(pick, pour, seed=seed, perception="oracle")
     states = episode.pick.states + (episode.pour.states if episode.pour else [])
-    print(
-        json.dumps(
-            {
-                "states": states,
-                "seq_success": episode.seq_success,
-                "threads": torch.get_num_threads(),
-                "wall_s": time.perf_counter() - t0,
-            }
-        )
-    )
+    result = {
+        "states": states,
+        "seq_success": episode.seq_success,
+        "threads": torch.get_num_threads(),
+        "wall_s": time.perf_counter() - t0,
+    }
+    json.dump(result, sys.stdout)  # to the parent, not a results file
+    print()
 
 
 def run(setting: dict[str, str], seed: int) -> dict[str, Any]:
