@@ -11,14 +11,14 @@ True
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
-
-from langpolicy.shipped import SHIPPED_DETECTOR, SHIPPED_GROUNDER, SHIPPED_POLICY
-
 __version__ = "0.1.0"
 
+TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (type checkers know it)
+
 _LAZY: dict[str, str] = {
+    "SHIPPED_POLICY": "langpolicy.shipped",
+    "SHIPPED_DETECTOR": "langpolicy.shipped",
+    "SHIPPED_GROUNDER": "langpolicy.shipped",
     "load_policy": "langpolicy.api",
     "make_scene": "langpolicy.api",
     "make_env": "langpolicy.api",
@@ -68,9 +68,12 @@ if TYPE_CHECKING:
     from langpolicy.grounding.parser import load_grounder
     from langpolicy.grounding.resolve import Grounding
     from langpolicy.perception.detector import load_detector
+    from langpolicy.shipped import SHIPPED_DETECTOR, SHIPPED_GROUNDER, SHIPPED_POLICY
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
+    import importlib
+
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'langpolicy' has no attribute {name!r}")
