@@ -55,7 +55,7 @@ def stamped(payload: dict[str, Any] | list[Any]) -> dict[str, Any]:
 @cache
 def _static() -> dict[str, Any]:
     """What cannot change while the process runs."""
-    versions = {}
+    versions: dict[str, str | None] = {}
     for name in PACKAGES:
         try:
             versions[name] = metadata.version(name)

@@ -237,7 +237,7 @@ def run_arguments(
     resumes the directory, other arguments are refused."""
     detector = None
     if settings.perception == "detector":
-        from langpolicy.perception.detector import SHIPPED_DETECTOR
+        from langpolicy.shipped import SHIPPED_DETECTOR
 
         detector = Path(settings.detector) if settings.detector else SHIPPED_DETECTOR
     task_digest = None
@@ -267,7 +267,7 @@ def run_arguments(
 
 
 def _grounder_sha256() -> str:
-    from langpolicy.grounding.parser import SHIPPED_GROUNDER
+    from langpolicy.shipped import SHIPPED_GROUNDER
 
     return _sha256(SHIPPED_GROUNDER)
 

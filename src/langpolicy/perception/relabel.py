@@ -12,7 +12,8 @@ from langpolicy.data.candidates import candidate_slots
 from langpolicy.data.dataset import DatasetConfig, DemonstrationDataset
 from langpolicy.data.schema import CANDIDATE_DIM, MAX_CANDIDATES, SUBTASKS
 from langpolicy.perception.detection import match_detections
-from langpolicy.perception.detector import SHIPPED_DETECTOR, load_detector
+from langpolicy.perception.detector import load_detector
+from langpolicy.shipped import SHIPPED_DETECTOR
 
 
 def _sha256(path: Path) -> str:
