@@ -225,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"langpolicy {__version__}")
     parser.add_argument(
-        "-v", "--verbose", action="count", default=0, help="more messages (-vv: debug)"
+        "-v", "--verbose", action="count", default=0, help="debug messages too"
     )
     parser.add_argument(
         "-q", "--quiet", action="store_true", help="only warnings and errors; no progress bars"
