@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from langpolicy.cli_args import positive_int, seed_arg
+from langpolicy.cli_export import add_export_parsers
 from langpolicy.cli_ground import add_ground_parsers
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
@@ -169,6 +170,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         allow_test_seeds=args.allow_test_seeds,
         heldout_words=args.heldout_words,
         progress=not args.no_progress,
+        frames=args.frames,
     )
     result = generate(cfg)
     rate = (result.attempted - result.new_failures) / result.wall_s if result.wall_s else 0.0
@@ -318,6 +320,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--allow-test-seeds", action="store_true", help="allow seeds >= 1000000")
     p.add_argument("--heldout-words", action="store_true", help="sentences use held-out words")
+    p.add_argument(
+        "--frames",
+        action="store_true",
+        help="also record the camera before every command (mp4 per sub-task; about 3x slower)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_generate)
 
@@ -337,6 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("sources", nargs="+", metavar="SRC")
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(func=cmd_dataset_merge)
+    add_export_parsers(dsub)
 
     add_pipeline_parsers(sub)
     add_ground_parsers(sub)

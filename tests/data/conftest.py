@@ -12,7 +12,7 @@ import pytest
 from langpolicy.data import generate as gen
 from langpolicy.data.generate import GenerateConfig, GenerateResult, generate
 from langpolicy.data.manifest import chunk_files
-from langpolicy.data.record import STREAM_LANGUAGE, encode_png
+from langpolicy.data.record import FRAME_VIDEO, STREAM_LANGUAGE, encode_png
 from langpolicy.data.schema import (
     PARTICLE_FIELDS,
     Candidate,
@@ -22,6 +22,7 @@ from langpolicy.data.schema import (
     SubtaskSample,
 )
 from langpolicy.data.shards import read_chunk_info
+from langpolicy.data.video import encode_mp4
 from langpolicy.lang.describe import describe_pick, describe_pour
 from langpolicy.sim.scene import sample_scene
 from langpolicy.sim.seeds import split_of, stream
@@ -47,8 +48,20 @@ def _fake_subtask(seed: int, sub: int, ids: list[str], classes: list[int]) -> An
     return cands, t, rng
 
 
-def fake_episode(seed: int, heldout: bool = False) -> EpisodeRecord:
-    """A deterministic stand-in for a demonstration: real scene and sentences, fake motion."""
+FAKE_FRAME_SHAPE = (24, 33, 3)
+"""Size of the fake recorded frames (odd width, like the real 569)."""
+
+
+def fake_frames(seed: int, sub: int, t: int) -> np.ndarray:
+    """(t, 24, 33, 3) uint8 smooth random frames, distinct per step: blocks of 3x3 pixels."""
+    rng = np.random.default_rng([seed, 98, sub])
+    small = rng.integers(30, 225, size=(t, 8, 11, 3), dtype=np.uint8)
+    return np.repeat(np.repeat(small, 3, axis=1), 3, axis=2)
+
+
+def fake_episode(seed: int, heldout: bool = False, frames: bool = False) -> EpisodeRecord:
+    """A deterministic stand-in for a demonstration: real scene and sentences, fake motion;
+    `frames`: fake frames at every step too."""
     scene = sample_scene(seed)
     ids = [o.id for o in scene.objects]
     classes = [o.cls.index for o in scene.objects]
@@ -75,6 +88,7 @@ def fake_episode(seed: int, heldout: bool = False) -> EpisodeRecord:
                 phase=np.linspace(0, 1, t, dtype=np.float32),
                 success=True,
                 quantity=scene.task.quantity if k == 1 else "",
+                frames_mp4=encode_mp4(fake_frames(seed, k, t), FRAME_VIDEO) if frames else b"",
             )
         )
     objects = [
@@ -98,16 +112,18 @@ def fake_episode(seed: int, heldout: bool = False) -> EpisodeRecord:
 
 def fake_builder(
     failing: Iterable[int] = (), raise_at: int | None = None
-) -> Callable[[int, Any, bool], EpisodeRecord | FailureRecord]:
+) -> Callable[..., EpisodeRecord | FailureRecord]:
     """A build_episode stand-in: `failing` seeds fail, `raise_at` crashes the run."""
     bad = set(failing)
 
-    def build(seed: int, env: Any, heldout: bool = False) -> EpisodeRecord | FailureRecord:
+    def build(
+        seed: int, env: Any, heldout: bool = False, frames: bool = False
+    ) -> EpisodeRecord | FailureRecord:
         if seed == raise_at:
             raise RuntimeError(f"simulated crash at seed {seed}")
         if seed in bad:
             return FailureRecord(seed, "pour", "", True, False)
-        return fake_episode(seed, heldout)
+        return fake_episode(seed, heldout, frames)
 
     return build
 

@@ -82,6 +82,10 @@ def _subtask_columns(
     }
     if name == "pour":
         cols[S.QUANTITY] = (_strings(s.quantity for s in subs), "str")
+    if any(s.frames_mp4 for s in subs):
+        frames = np.empty(len(subs), dtype=object)
+        frames[:] = [np.frombuffer(s.frames_mp4, dtype=np.uint8) for s in subs]
+        cols[S.FRAMES_MP4] = (frames, "bytes")
     return {f"{name}/{k}": v for k, v in cols.items()}
 
 
@@ -139,12 +143,17 @@ def open_chunk(path: Path) -> h5py.File:
         raise CorruptChunkError(f"chunk {path} cannot be opened as HDF5: {err}") from err
 
 
-def read_columns(f: h5py.File, images: bool = False) -> Columns:
-    """All datasets of an open chunk as numpy arrays (strings as str); images only on request."""
+def read_columns(f: h5py.File, images: bool = False, frames: bool = False) -> Columns:
+    """All datasets of an open chunk as numpy arrays (strings as str); the start images and
+    the recorded frames only on request."""
     out: Columns = {}
 
     def visit(name: str, obj: Any) -> None:
-        if not isinstance(obj, h5py.Dataset) or (name.endswith(S.IMAGE_PNG) and not images):
+        if not isinstance(obj, h5py.Dataset):
+            return
+        if (name.endswith(S.IMAGE_PNG) and not images) or (
+            name.endswith(S.FRAMES_MP4) and not frames
+        ):
             return
         if h5py.check_string_dtype(obj.dtype) is not None:
             out[name] = np.asarray(obj.asstr()[()], dtype=object)
@@ -164,7 +173,7 @@ def _box(row: np.ndarray) -> tuple[float, float, float, float] | None:
 def read_records(path: Path) -> tuple[list[EpisodeRecord], list[FailureRecord]]:
     """The records of a chunk file, as written (used to extend a partial chunk)."""
     with open_chunk(path) as f:
-        c = read_columns(f, images=True)
+        c = read_columns(f, images=True, frames=True)
     ep, fl = S.G_EPISODE, S.G_FAILURE
     episodes = []
     for e, seed in enumerate(c[f"{ep}/{S.SEED}"].tolist()):
@@ -201,6 +210,9 @@ def read_records(path: Path) -> tuple[list[EpisodeRecord], list[FailureRecord]]:
                 phase=c[g + S.PHASE][lo:hi],
                 success=bool(c[g + S.SUCCESS][e]),
                 quantity=str(c[g + S.QUANTITY][e]) if name == "pour" else "",
+                frames_mp4=bytes(c[g + S.FRAMES_MP4][e].tobytes())
+                if g + S.FRAMES_MP4 in c
+                else b"",
             )
         episodes.append(
             EpisodeRecord(

@@ -87,6 +87,8 @@ class GenerateConfig:
     allow_test_seeds: bool = False
     heldout_words: bool = False
     progress: bool = True
+    frames: bool = False
+    """Record the camera before every command (docs/dataset.md: "Frames")."""
 
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
@@ -97,7 +99,9 @@ class GenerateConfig:
 
     @property
     def args(self) -> DatasetArgs:
-        return DatasetArgs(self.seed, self.episodes, self.chunk_size, self.heldout_words)
+        return DatasetArgs(
+            self.seed, self.episodes, self.chunk_size, self.heldout_words, self.frames
+        )
 
 
 def check_seed_allowed(seed: int, allow_test_seeds: bool = False) -> None:
@@ -129,19 +133,19 @@ class GenerateResult:
 
 
 # --- workers ------------------------------------------------------------------------------
-def _worker_init(heldout_words: bool) -> dict[str, Any]:
-    return {"env": make_env(), "heldout": heldout_words}
+def _worker_init(heldout_words: bool, frames: bool = False) -> dict[str, Any]:
+    return {"env": make_env(), "heldout": heldout_words, "frames": frames}
 
 
-def _safe_build(seed: int, env: Any, heldout_words: bool) -> Result:
+def _safe_build(seed: int, env: Any, heldout_words: bool, frames: bool = False) -> Result:
     try:
-        return build_episode(seed, env, heldout_words)
+        return build_episode(seed, env, heldout_words, frames=frames)
     except LangPolicyError as err:  # a bad seed is a failed attempt, not a crashed dataset
         return FailureRecord(seed, "error", f"{type(err).__name__}: {err}", False, False)
 
 
 def _worker_run(state: dict[str, Any], seed: int) -> Result:
-    return _safe_build(seed, state["env"], bool(state["heldout"]))
+    return _safe_build(seed, state["env"], bool(state["heldout"]), bool(state["frames"]))
 
 
 class _Runner:
@@ -149,15 +153,16 @@ class _Runner:
     worker that dies stops the run with an error naming it; Ctrl-C reaches this process
     alone; no worker outlives it)."""
 
-    def __init__(self, workers: int, heldout_words: bool) -> None:
+    def __init__(self, workers: int, heldout_words: bool, frames: bool = False) -> None:
         self.heldout = heldout_words
+        self.frames = frames
         self.queue: list[int] = []
         self.env: Any = None
         self.pool: WorkerPool | None = None
         if workers > 1:
             os.environ.setdefault("MUJOCO_GL", "egl")
             self.pool = WorkerPool(
-                workers, _worker_init, (heldout_words,), _worker_run, "generate worker"
+                workers, _worker_init, (heldout_words, frames), _worker_run, "generate worker"
             )
         self.window = 2 * workers if workers > 1 else 1
 
@@ -176,7 +181,7 @@ class _Runner:
             if self.env is None:
                 self.env = make_env()
             seed = self.queue.pop(0)
-            return [(seed, _safe_build(seed, self.env, self.heldout))]
+            return [(seed, _safe_build(seed, self.env, self.heldout, self.frames))]
         seed, rec = self.pool.next_result()
         return [(int(seed), rec)]
 
@@ -265,7 +270,7 @@ def _generate(cfg: GenerateConfig) -> GenerateResult:
         desc=f"generate {root.name}" + (f" shard {me}" if shard.count > 1 else ""),
         dynamic_ncols=True,
     )
-    runner = _Runner(cfg.workers, cfg.heldout_words)
+    runner = _Runner(cfg.workers, cfg.heldout_words, cfg.frames)
     pending: dict[int, _Pending] = {}
     written: list[int] = []
     attempted = new_failures = 0

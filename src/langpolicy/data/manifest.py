@@ -32,6 +32,8 @@ class DatasetArgs:
     episodes: int
     chunk_size: int
     heldout_words: bool = False
+    frames: bool = False
+    """A camera frame at every step (`generate --frames`)."""
 
     def __post_init__(self) -> None:
         validate_seed(self.seed)
@@ -49,7 +51,10 @@ class DatasetArgs:
         return (seed - self.seed) // self.chunk_size
 
     def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        out = asdict(self)
+        if not self.frames:  # manifests of datasets without frames stay as they were
+            del out["frames"]
+        return out
 
 
 def check_chunk(args: DatasetArgs, index: int, info: ChunkInfo) -> None:
@@ -62,6 +67,8 @@ def check_chunk(args: DatasetArgs, index: int, info: ChunkInfo) -> None:
         )
     if info.heldout_words != args.heldout_words:
         raise DatasetError(f"chunk {info.path} has heldout_words={info.heldout_words}")
+    if info.frames != args.frames and info.n_episodes:
+        raise DatasetError(f"chunk {info.path} has frames={info.frames}")
 
 
 def manifest_path(root: Path) -> Path:
@@ -123,8 +130,8 @@ def args_of(data: Mapping[str, Any]) -> DatasetArgs:
 
 def check_args(root: Path, data: Mapping[str, Any], args: DatasetArgs) -> None:
     """DatasetError listing every argument that differs from the one the dataset was made with."""
-    have = dict(data.get("args", {}))
-    want = args.as_dict()
+    have = {"frames": False, **dict(data.get("args", {}))}  # "frames" is absent when false
+    want = asdict(args)
     diffs = [
         f"{k}: {have.get(k)!r} there, {want[k]!r} asked" for k in want if have.get(k) != want[k]
     ]

@@ -9,6 +9,7 @@ from typing import Any, Final
 import numpy as np
 from PIL import Image
 
+from langpolicy.constants import CONTROL_HZ
 from langpolicy.data.schema import (
     PARTICLES_ELSEWHERE,
     PARTICLES_IN_CUP,
@@ -22,6 +23,7 @@ from langpolicy.data.schema import (
     SceneObject,
     SubtaskSample,
 )
+from langpolicy.data.video import VideoSettings, encode_mp4
 from langpolicy.errors import InvalidInputError
 from langpolicy.expert.rollout import ExpertEpisode, SubtaskRecord, run_expert
 from langpolicy.lang.describe import Description, describe_pick, describe_pour
@@ -32,6 +34,8 @@ from langpolicy.sim.seeds import split_of, stream
 
 STREAM_LANGUAGE: Final[int] = 5
 """Seed stream of the sentences: ``np.random.default_rng([seed, 5])``."""
+FRAME_VIDEO: Final[VideoSettings] = VideoSettings(CONTROL_HZ)
+"""How `generate --frames` stores the frames of a sub-task: one mp4 at the control rate."""
 
 
 def encode_png(image: np.ndarray) -> bytes:
@@ -98,6 +102,7 @@ def _subtask(rec: SubtaskRecord, description: Description, quantity: str = "") -
         phase=np.asarray(rec.phase, dtype=np.float32),
         success=bool(rec.success),
         quantity=quantity,
+        frames_mp4=b"" if rec.frames is None else encode_mp4(rec.frames, FRAME_VIDEO),
     )
 
 
@@ -152,10 +157,11 @@ def make_env() -> TabletopEnv:
 
 
 def build_episode(
-    seed: int, env: TabletopEnv, heldout_words: bool = False
+    seed: int, env: TabletopEnv, heldout_words: bool = False, frames: bool = False
 ) -> EpisodeRecord | FailureRecord:
-    """Demonstrate the scene of `seed`: its record if pick and pour succeed, else a failure."""
-    episode = run_expert(sample_scene(seed), env=env, record_images=True)
+    """Demonstrate the scene of `seed`: its record if pick and pour succeed, else a failure.
+    `frames` also records the camera before every command."""
+    episode = run_expert(sample_scene(seed), env=env, record_images=True, record_frames=frames)
     if not episode.success:
         return failure_of(seed, episode)
     return record_of(episode, heldout_words)

@@ -81,6 +81,8 @@ PARTICLE_FIELDS: Final[tuple[str, ...]] = (
 
 # --- /pick and /pour fields (T = summed steps of the sub-task over the chunk) ---------
 IMAGE_PNG: Final[str] = "image_png"  # (E,) vlen uint8: PNG bytes of the (320, 569, 3) RGB
+FRAMES_MP4: Final[str] = "frames_mp4"  # (E,) vlen uint8: mp4 of the frame before each command
+# (only in datasets made with `generate --frames`; H.264 yuv444p at the control rate)
 N_CANDIDATES: Final[str] = "n_candidates"  # (E,) int8: visible objects
 CANDIDATE_ID: Final[str] = "candidate_id"  # (E, 6) str, "" padding
 CANDIDATE_CLASS: Final[str] = "candidate_class"  # (E, 6) int16, -1 padding
@@ -148,6 +150,7 @@ class SubtaskSample:
     phase: np.ndarray  # (T,) float32
     success: bool
     quantity: str = ""
+    frames_mp4: bytes = b""  # the frame before each command, when recorded (else empty)
 
     def __post_init__(self) -> None:
         if len(self.candidates) > MAX_CANDIDATES:

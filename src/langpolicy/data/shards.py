@@ -37,6 +37,7 @@ class ChunkInfo:
     digest: str
     bytes: int
     heldout_words: bool = False
+    frames: bool = False  # the sub-tasks hold a camera frame at every step
 
     @property
     def n_episodes(self) -> int:
@@ -231,6 +232,7 @@ def _check(f: h5py.File, path: Path, verify: bool) -> ChunkInfo:
         digest,
         path.stat().st_size,
         bool(a.get(S.ATTR_HELDOUT, False)),
+        f"{S.SUBTASKS[0]}/{S.FRAMES_MP4}" in f,
     )
 
 

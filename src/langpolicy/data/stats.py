@@ -43,6 +43,8 @@ class DatasetStats:
     target_unseen: Counter[str] = field(default_factory=Counter)
     bytes: int = 0
     chunks: int = 0
+    frame_bytes: int | None = None
+    """Bytes of the recorded frames (mp4) of the used episodes; None without frames."""
 
     @property
     def n_failures(self) -> int:
@@ -90,6 +92,8 @@ def _compute(root: Path, manifest: dict[str, Any], verify: bool) -> DatasetStats
         try:
             with h5py.File(path, "r") as f:
                 cols = read_columns(f)
+                if info.frames:
+                    st.frame_bytes = (st.frame_bytes or 0) + _frame_bytes(f, take)
         except (OSError, KeyError, ValueError, TypeError) as err:  # e.g. a flip in gzip data
             raise CorruptChunkError(
                 f"chunk {path} is damaged: its data do not decode ({type(err).__name__}: {err})"
@@ -117,6 +121,10 @@ def _add_chunk(st: DatasetStats, cols: dict[str, np.ndarray], take: int, cut: in
     for seed, status in zip(fail_seeds.tolist(), statuses, strict=True):
         if cut is None or seed < cut:
             st.failures[str(status)] += 1
+
+
+def _frame_bytes(f: h5py.File, take: int) -> int:
+    return sum(len(v) for name in S.SUBTASKS for v in f[f"{name}/{S.FRAMES_MP4}"][:take])
 
 
 def _summary(values: list[int] | list[float], fmt: str) -> str:
@@ -148,6 +156,12 @@ def format_stats(st: DatasetStats) -> str:
         * bool(st.failures)
         + (f"  = {st.n_failures / max(1, st.n_failures + st.episodes):.1%} of attempts"),
         f"size: {st.bytes / 1e6:.2f} MB, {st.bytes_per_episode / 1e3:.1f} kB per episode",
+        "frames at every step: "
+        + (
+            "none (`generate --frames` records them)"
+            if st.frame_bytes is None
+            else f"{st.frame_bytes / max(1, st.episodes) / 1e3:.1f} kB per episode (mp4)"
+        ),
         "steps per sub-task:",
     ]
     for name in S.SUBTASKS:

@@ -34,6 +34,7 @@ class SubtaskRecord:
     states: np.ndarray  # (T, 7) state observed before each command
     commands: np.ndarray  # (T, 7) command sent
     success: bool
+    frames: np.ndarray | None = None  # (T, H, W, 3) uint8 rendered before each command
 
     @property
     def length(self) -> int:
@@ -67,13 +68,16 @@ class ExpertEpisode:
 
 
 class _Recorder:
-    def __init__(self, env: TabletopEnv) -> None:
+    def __init__(self, env: TabletopEnv, record_frames: bool = False) -> None:
         self.env = env
         self.states: list[np.ndarray] = []
         self.commands: list[np.ndarray] = []
+        self.frames: list[np.ndarray] | None = [] if record_frames else None
         self.info: dict[str, Any] = {}
 
     def step(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
+        if self.frames is not None:  # what the camera sees when the state is read
+            self.frames.append(self.env.render())
         self.states.append(state.copy())
         self.commands.append(np.asarray(command, dtype=float).copy())
         state, _, terminated, truncated, self.info = self.env.step(command)
@@ -93,6 +97,7 @@ class _Recorder:
             np.array(self.states).reshape(-1, 7),
             np.array(self.commands).reshape(-1, 7),
             success,
+            None if self.frames is None else np.array(self.frames, dtype=np.uint8),
         )
 
 
@@ -115,11 +120,13 @@ def run_expert(
     env: TabletopEnv | None = None,
     cfg: ExpertConfig | None = None,
     record_images: bool = True,
+    record_frames: bool = False,
 ) -> ExpertEpisode:
     """Demonstrate `scene.task`: pick (ends once the 1 s hold succeeds), then pour.
 
     The expert acts only through ``env.step`` at 20 Hz. Its randomness comes from the
-    scene seed's expert stream, so a seed's demonstration is reproducible.
+    scene seed's expert stream, so a seed's demonstration is reproducible. `record_frames`
+    renders the camera before every command (about 30 ms a frame on a CPU).
     """
     env = env or TabletopEnv(EnvConfig(), render_mode=None)
     rng = stream(scene.seed, STREAM_EXPERT)
@@ -127,7 +134,7 @@ def run_expert(
     assert env.world is not None
     ik = IKSolver(env.world.model)
     empty = SubtaskRecord("pick", None, [], np.zeros((0, 7)), np.zeros((0, 7)), False)
-    rec = _Recorder(env)
+    rec = _Recorder(env, record_frames)
     image, objects = _start_of_subtask(env, record_images)
     pick_rec, pour_rec = (
         empty,
@@ -141,7 +148,7 @@ def run_expert(
         pick_rec = rec.record("pick", image, objects, bool(rec.info.get("pick_success")))
         if not pick_rec.success:
             return ExpertEpisode(scene, pick_rec, pour_rec, rec.info.get("particles", {}))
-        rec = _Recorder(env)
+        rec = _Recorder(env, record_frames)
         image, objects = _start_of_subtask(env, record_images)
         state = _pour(scene, ik, state, rng, cfg, rec)
         pour_rec = rec.record("pour", image, objects, bool(rec.info["pour_success"]))
