@@ -165,7 +165,8 @@ class _VideoWriter:
             f"{k}/from_timestamp": start / fps,
             f"{k}/to_timestamp": self.writer.frames / fps,
         }
-        if self.writer.path.stat().st_size >= VIDEO_FILE_MB * 2**20:
+        path = self.writer.path  # ffmpeg creates it a little after the first frames
+        if path.exists() and path.stat().st_size >= VIDEO_FILE_MB * 2**20:
             self.close()
         return row
 
@@ -255,6 +256,98 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=4) + "\n", encoding="utf-8")
 
 
+class _Export:
+    """The export under way in OUT.partial: frames, videos and the metadata gathered."""
+
+    def __init__(self, src: SourceDataset, partial: Path, settings: VideoSettings) -> None:
+        self.src, self.partial, self.settings = src, partial, settings
+        self.key = CAMERA_EVERY_STEP if src.frames else CAMERA_SUBTASK_START
+        self.data, self.video = _DataWriter(partial), _VideoWriter(partial, self.key, settings)
+        self.tasks: dict[str, int] = {}
+        self.rows: list[dict[str, Any]] = []
+        names = ("observation.state", "action", "phase", "timestamp")
+        self.stats = {k: RunningStats() for k in names}
+        self.image_stats = ImageStats()
+        self.shape: tuple[int, int, int] | None = None
+        self.total = 0
+
+    def add(self, e: int, ep: SourceEpisode) -> None:
+        ids = (
+            self.tasks.setdefault(ep.pick.sentence, len(self.tasks)),
+            self.tasks.setdefault(ep.pour.sentence, len(self.tasks)),
+        )
+        cols = _frame_columns(ep, e, self.total, ids)
+        chunk, file = self.data.add(_table(cols))
+        parts = [ep.pick.frames(), ep.pour.frames()]  # (T_pick | T_pour, H, W, 3)
+        self.shape = self.shape or (parts[0].shape[1], parts[0].shape[2], parts[0].shape[3])
+        self.rows.append(
+            {
+                "episode_index": e,
+                "tasks": [ep.pick.sentence, ep.pour.sentence],
+                "length": ep.length,
+                "data/chunk_index": chunk,
+                "data/file_index": file,
+                "dataset_from_index": self.total,
+                "dataset_to_index": self.total + ep.length,
+                **self.video.add(parts),
+                "meta/episodes/chunk_index": 0,
+                "meta/episodes/file_index": 0,
+                "seed": ep.seed,
+                "split": ep.split,
+            }
+        )
+        for name, st in self.stats.items():
+            st.add(cols[name])
+        for frames in parts:
+            self.image_stats.add(frames[::STATS_FRAME_STRIDE])
+        self.total += ep.length
+
+    def finish(self) -> None:
+        """Close the last files and write meta/."""
+        self.data.flush()
+        self.video.close()
+        if self.shape is None:
+            raise ExportError(f"{self.src.root} holds no episodes to export")
+        meta = self.partial / "meta"
+        episodes_path = self.partial / EPISODES_PATH.format(chunk_index=0, file_index=0)
+        episodes_path.parent.mkdir(parents=True)
+        pq.write_table(pa.Table.from_pylist(self.rows), episodes_path)
+        _write_tasks(self.partial, self.tasks)
+        _write_json(meta / "info.json", self.info(self.shape))
+        stats = {k: st.as_json() for k, st in self.stats.items()}
+        stats[self.key] = self.image_stats.as_json()
+        _write_json(meta / "stats.json", stats)
+        s = self.settings
+        provenance = {
+            "source": str(self.src.root.resolve()),
+            "dataset_args": self.src.manifest.get("args", {}),
+            "frames": "every step" if self.src.frames else "sub-task start image, held",
+            "video": {"codec": s.codec, "pix_fmt": s.pix_fmt, "crf": s.crf, "preset": s.preset},
+        }
+        _write_json(meta / "langpolicy.json", provenance)
+
+    def info(self, shape: tuple[int, int, int]) -> dict[str, Any]:
+        return {
+            "codebase_version": CODEBASE_VERSION,
+            "robot_type": ROBOT_TYPE,
+            "total_episodes": len(self.rows),
+            "total_frames": self.total,
+            "total_tasks": len(self.tasks),
+            "chunks_size": CHUNKS_SIZE,
+            "data_files_size_in_mb": DATA_FILE_MB,
+            "video_files_size_in_mb": VIDEO_FILE_MB,
+            "fps": CONTROL_HZ,
+            "splits": _splits(self.src, [r["split"] for r in self.rows]),
+            "data_path": DATA_PATH,
+            "video_path": VIDEO_PATH,
+            "features": features(self.key, shape, self.settings),
+        }
+
+    def abort(self) -> None:
+        if self.video.writer is not None:
+            self.video.writer.close()
+
+
 def export_lerobot(
     source: Path,
     out: Path,
@@ -268,101 +361,33 @@ def export_lerobot(
 
     Built in OUT.partial and renamed onto `out` at the end, so `out` is either absent, as
     it was, or complete. Raises DatasetError (ExportError) for a source that is not a
-    complete dataset, or an `out` that is a non-empty directory (unless `overwrite`).
+    complete dataset, an `out` that is a non-empty directory (unless `overwrite`), or a
+    write that fails (disk full...).
     """
     t0 = time.perf_counter()
     src = open_source(Path(source), verify=verify)
     out = Path(out)
     partial = prepare_output(out, overwrite)
-    settings = VideoSettings(CONTROL_HZ, crf)
-    key = CAMERA_EVERY_STEP if src.frames else CAMERA_SUBTASK_START
-    data, video = _DataWriter(partial), _VideoWriter(partial, key, settings)
-    tasks: dict[str, int] = {}
-    rows: list[dict[str, Any]] = []
-    stats = {k: RunningStats() for k in ("observation.state", "action", "phase", "timestamp")}
-    image_stats = ImageStats()
-    shape: tuple[int, int, int] | None = None
-    total = 0
+    job = _Export(src, partial, VideoSettings(CONTROL_HZ, crf))
     bar = tqdm(total=src.episodes, disable=not progress, unit="ep", desc=f"export {out.name}")
     try:
         for e, ep in enumerate(src):
-            ids = (
-                tasks.setdefault(ep.pick.sentence, len(tasks)),
-                tasks.setdefault(ep.pour.sentence, len(tasks)),
-            )
-            cols = _frame_columns(ep, e, total, ids)
-            chunk, file = data.add(_table(cols))
-            parts = [ep.pick.frames(), ep.pour.frames()]
-            shape = shape or (parts[0].shape[1], parts[0].shape[2], parts[0].shape[3])
-            row = {
-                "episode_index": e,
-                "tasks": [ep.pick.sentence, ep.pour.sentence],
-                "length": ep.length,
-                "data/chunk_index": chunk,
-                "data/file_index": file,
-                "dataset_from_index": total,
-                "dataset_to_index": total + ep.length,
-                **video.add(parts),
-                "meta/episodes/chunk_index": 0,
-                "meta/episodes/file_index": 0,
-                "seed": ep.seed,
-                "split": ep.split,
-            }
-            rows.append(row)
-            for name, st in stats.items():
-                st.add(cols[name])
-            for frames in parts:
-                image_stats.add(frames[::STATS_FRAME_STRIDE])
-            total += ep.length
+            job.add(e, ep)
             bar.update(1)
-        data.flush()
-        video.close()
+        job.finish()
+    except OSError as err:
+        job.abort()
+        raise ExportError(
+            f"writing {partial} failed ({err.strerror or err}); {out} is unchanged, run the "
+            "export again once the cause is fixed"
+        ) from err
+    except BaseException:
+        job.abort()
+        raise
     finally:
         bar.close()
-        if video.writer is not None:
-            video.writer.close()
-    if shape is None:
-        raise ExportError(f"{src.root} holds no episodes to export")
-    (partial / "meta").mkdir(exist_ok=True)
-    episodes_path = partial / EPISODES_PATH.format(chunk_index=0, file_index=0)
-    episodes_path.parent.mkdir(parents=True)
-    pq.write_table(pa.Table.from_pylist(rows), episodes_path)
-    _write_tasks(partial, tasks)
-    info = {
-        "codebase_version": CODEBASE_VERSION,
-        "robot_type": ROBOT_TYPE,
-        "total_episodes": len(rows),
-        "total_frames": total,
-        "total_tasks": len(tasks),
-        "chunks_size": CHUNKS_SIZE,
-        "data_files_size_in_mb": DATA_FILE_MB,
-        "video_files_size_in_mb": VIDEO_FILE_MB,
-        "fps": CONTROL_HZ,
-        "splits": _splits(src, [r["split"] for r in rows]),
-        "data_path": DATA_PATH,
-        "video_path": VIDEO_PATH,
-        "features": features(key, shape, settings),
-    }
-    _write_json(partial / "meta" / "info.json", info)
-    stats_json = {k: st.as_json() for k, st in stats.items()}
-    stats_json[key] = image_stats.as_json()
-    _write_json(partial / "meta" / "stats.json", stats_json)
-    _write_json(
-        partial / "meta" / "langpolicy.json",
-        {
-            "source": str(src.root.resolve()),
-            "dataset_args": src.manifest.get("args", {}),
-            "frames": "every step" if src.frames else "sub-task start image, held",
-            "video": {
-                "codec": settings.codec,
-                "pix_fmt": settings.pix_fmt,
-                "crf": settings.crf,
-                "preset": settings.preset,
-            },
-        },
-    )
     size = sum(p.stat().st_size for p in partial.rglob("*") if p.is_file())
     commit_output(partial, out)
     return LeRobotExportResult(
-        out, len(rows), total, len(tasks), key, size, time.perf_counter() - t0
+        out, len(job.rows), job.total, len(job.tasks), job.key, size, time.perf_counter() - t0
     )
