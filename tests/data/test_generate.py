@@ -11,6 +11,7 @@ from typing import Any
 import pytest
 
 from langpolicy.data import shards
+from langpolicy.data.columns import read_records
 from langpolicy.data.generate import GenerateConfig, ShardSpec, parse_shard
 from langpolicy.data.manifest import chunk_files, load_manifest, running_alone
 from langpolicy.data.merge import merge
@@ -197,3 +198,33 @@ def test_shard_parsing_and_config_validation() -> None:
         GenerateConfig(Path("x"), 1, chunk_size=0)
     with pytest.raises(InvalidInputError, match="episodes must be an integer >= 1"):
         GenerateConfig(Path("x"), 0)
+
+
+def test_frames_are_an_argument_of_the_dataset(tmp_path: Path, fake_physics: Run) -> None:
+    """`frames` is recorded in the manifest only when true (older manifests stay valid), is
+    kept in every chunk, and resuming with the other setting is refused."""
+    plain, framed = tmp_path / "plain", tmp_path / "framed"
+    fake_physics(_cfg(plain), failing=FAILING)
+    fake_physics(_cfg(framed, frames=True), failing=FAILING)
+    assert "frames" not in load_manifest(plain)["args"]
+    assert load_manifest(framed)["args"]["frames"] is True
+    assert not any(shards.read_chunk_info(p).frames for p in chunk_files(plain).values())
+    assert all(shards.read_chunk_info(p).frames for p in chunk_files(framed).values())
+    with pytest.raises(DatasetError, match="frames: True there, False asked"):
+        fake_physics(_cfg(framed))
+    with pytest.raises(DatasetError, match="frames: False there, True asked"):
+        fake_physics(_cfg(plain, frames=True))
+
+
+def test_frames_survive_the_extension_of_a_partial_chunk(tmp_path: Path, fake_physics: Run) -> None:
+    """A chunk cut short and extended later keeps the frames of its first episodes."""
+    root = tmp_path / "d"
+    fake_physics(_cfg(root, episodes=2, frames=True))
+    with pytest.raises(DatasetError, match="episodes: 2 there, 3 asked"):
+        fake_physics(_cfg(root, episodes=3, frames=True))
+    data = json.loads((root / "manifest.json").read_text())
+    data["args"]["episodes"] = 3
+    (root / "manifest.json").write_text(json.dumps(data))
+    assert fake_physics(_cfg(root, episodes=3, frames=True)).complete
+    episodes, _ = read_records(chunk_files(root)[0])
+    assert [bool(e.pick.frames_mp4) and bool(e.pour.frames_mp4) for e in episodes] == [True] * 3

@@ -148,3 +148,24 @@ def test_cli_refuses_test_seeds_and_bad_shards(
     with pytest.raises(SystemExit):
         main(["generate", "--out", out, "--episodes", "0"])
     assert "must be an integer >= 1" in capsys.readouterr().err
+
+
+def test_frames_record_the_camera_before_every_command(tmp_path: Path) -> None:
+    """With the real expert and renderer: one frame per state, the first one is the start
+    image (same render, within the codec's loss), and the arm moves during the pick."""
+    from langpolicy.data.record import build_episode, decode_png, make_env
+    from langpolicy.data.schema import EpisodeRecord
+    from langpolicy.data.video import decode_mp4
+
+    env = make_env()
+    try:
+        rec = build_episode(REAL_SEED, env, frames=True)
+    finally:
+        env.close()
+    assert isinstance(rec, EpisodeRecord)
+    for sub in (rec.pick, rec.pour):
+        frames = decode_mp4(sub.frames_mp4)
+        assert frames.shape == (len(sub.states), 320, 569, 3)
+        start = decode_png(sub.image_png).astype(np.float64)
+        assert np.abs(frames[0] - start).mean() < 3.0
+        assert np.abs(frames[-1] - start).mean() > 3.0
