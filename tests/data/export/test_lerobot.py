@@ -125,18 +125,25 @@ def check_frames(decoded: np.ndarray, source: np.ndarray, tol: float) -> None:
     """Same count and shape; each frame close to its source and closer to it than to the
     source frames before and after it (where those differ), so the order is right."""
     assert decoded.shape == source.shape
-    err = np.abs(decoded.astype(np.float64) - source.astype(np.float64)).mean(axis=(1, 2, 3))
-    assert err.max() < tol, err.max()
+
+    def mean_abs(a: np.ndarray, b: np.ndarray) -> float:  # one frame at a time: small memory
+        return float(np.abs(a.astype(np.int16) - b.astype(np.int16)).mean())
+
+    err = [mean_abs(decoded[t], source[t]) for t in range(len(source))]
+    assert max(err) < tol, max(err)
     for t in range(len(source)):
         for n in (t - 1, t + 1):
             if 0 <= n < len(source) and not np.array_equal(source[n], source[t]):
-                other = np.abs(decoded[t].astype(np.float64) - source[n]).mean()
+                other = mean_abs(decoded[t], source[n])
                 assert err[t] < other, (t, n, err[t], other)
 
 
 def held_start_images(ep: EpisodeRecord) -> np.ndarray:
     pick, pour = decode_png(ep.pick.image_png), decode_png(ep.pour.image_png)
-    return np.stack([pick] * len(ep.pick.states) + [pour] * len(ep.pour.states))
+    t1, t2 = len(ep.pick.states), len(ep.pour.states)
+    return np.concatenate(
+        [np.broadcast_to(pick, (t1, *pick.shape)), np.broadcast_to(pour, (t2, *pour.shape))]
+    )
 
 
 def recorded_frames(ep: EpisodeRecord) -> np.ndarray:
