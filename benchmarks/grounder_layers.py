@@ -138,7 +138,7 @@ def main() -> None:
         results[",".join(map(str, layers))] = {
             "validation_words": accuracy(net, val),
             "heldout_words": accuracy(net, held),
-            "mix": [round(float(w), 3) for w in torch.softmax(net.weights, 0)],
+            "mix": [round(float(w), 3) for w in torch.softmax(net.weights.detach(), 0)],
         }
     print(f"{'layers':<8} {'split':<11} " + " ".join(f"{k:>8}" for k in (*SLOTS, "all")))
     for name, r in results.items():
