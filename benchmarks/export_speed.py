@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from langpolicy.data.export.lerobot import export_lerobot
+from langpolicy.provenance import stamped
 
 
 def cpu_model() -> str:
@@ -76,7 +77,7 @@ def main() -> None:
     print(f"{result.episodes:>9} {result.frames:>8} {result.bytes / 1e6:>7.1f} "
           f"{mb['data']:>8.1f} {mb['videos']:>9.1f} {wall:>8.1f} {cpu:>7.1f}")  # fmt: skip
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(row, indent=2) + "\n")
+    args.json.write_text(json.dumps(stamped(row), indent=2) + "\n")
     print(f"cpu: {row['cpu_model']} ({row['cpu_count']} cores), load {load_before[0]:.1f}")
     print(f"export_episodes: {result.episodes}")
     print(f"export_mb: {result.bytes / 1e6:.1f}")

@@ -28,6 +28,7 @@ BAR_COMMANDS = (
     ["detector", "images", "--out", "o"],
     ["detector", "train", "--out", "o"],
     ["detector", "label", "--data", "d"],
+    ["dataset", "export", "d", "--format", "lerobot", "--out", "o"],
 )
 """Commands that draw a progress bar."""
 
