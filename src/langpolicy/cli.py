@@ -12,6 +12,7 @@ from langpolicy.cli_args import positive_int, seed_arg
 from langpolicy.cli_ground import add_ground_parsers
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
+from langpolicy.cli_scale import add_backend_args, add_device_arg, backend_of
 from langpolicy.errors import LangPolicyError
 
 
@@ -99,6 +100,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             force=args.force,
             ask=ask,
             status=_status,
+            device=args.device,
         )
     except (RefusedError, EOFError) as err:
         groundings = getattr(err, "groundings", {})
@@ -140,6 +142,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         video_dir=Path(args.out) / "videos" if args.video else None,
         out=args.out,
         grounding=args.grounding,
+        backend=backend_of(args),
+        device=args.device,
     )
     print_table(result["metrics"])
     return 0
@@ -169,6 +173,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         allow_test_seeds=args.allow_test_seeds,
         heldout_words=args.heldout_words,
         progress=not args.no_progress,
+        backend=backend_of(args),
     )
     result = generate(cfg)
     rate = (result.attempted - result.new_failures) / result.wall_s if result.wall_s else 0.0
@@ -252,6 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="act even on a sentence that fits no object or several (default: say so, exit 3)",
     )
     _perception_args(p)
+    add_device_arg(p)
     p.set_defaults(func=cmd_run)
 
     add_policy_parsers(sub)
@@ -302,6 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="do not skip seeds whose expert demonstration fails",
     )
+    add_backend_args(p)
+    add_device_arg(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(
@@ -319,6 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-test-seeds", action="store_true", help="allow seeds >= 1000000")
     p.add_argument("--heldout-words", action="store_true", help="sentences use held-out words")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_backend_args(p)
     p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("dataset", help="inspect or merge datasets")

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from langpolicy.cli_args import minutes_arg, positive_int, seed_arg
+from langpolicy.cli_scale import add_backend_args, add_device_arg, backend_of
 
 
 def cmd_detector_images(args: argparse.Namespace) -> int:
@@ -32,6 +33,7 @@ def cmd_detector_train(args: argparse.Namespace) -> int:
         val_images=args.val_images,
         resume=args.resume,
         workers=args.workers,
+        device=args.device,
     )
     print(
         f"detector {args.out}: step {trainer.step}, {trainer.train_seconds / 60:.1f} min of "
@@ -83,6 +85,13 @@ def cmd_detect(args: argparse.Namespace) -> int:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run (or continue) the whole pipeline and write DIR/table.md; or, given table1|2|3,
     train and evaluate that table's rows and write RESULTS/tableN.md."""
+    from langpolicy.parallel import use_backend
+
+    with use_backend(backend_of(args)):
+        return _reproduce(args)
+
+
+def _reproduce(args: argparse.Namespace) -> int:
     if args.table is None:
         from langpolicy.errors import InvalidInputError
         from langpolicy.reproduce import reproduce
@@ -135,6 +144,7 @@ def add_pipeline_parsers(sub: Any) -> None:
         "--set", nargs="*", metavar="KEY=VALUE", help="config overrides, e.g. steps=2000 lr=1e-3"
     )
     q.add_argument("--resume", action="store_true", help="continue RUN/last exactly")
+    add_device_arg(q)
     q.set_defaults(func=cmd_detector_train)
     q = dsub.add_parser(
         "label", help="the detector's candidates for a dataset's images (for policy training)"
@@ -205,6 +215,7 @@ def add_pipeline_parsers(sub: Any) -> None:
     )
     p.add_argument("--workers", type=positive_int, default=2, metavar="K", help="processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_backend_args(p)
     p.set_defaults(func=cmd_reproduce)
 
 

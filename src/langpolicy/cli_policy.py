@@ -6,13 +6,30 @@ import argparse
 import json
 from typing import Any
 
+from langpolicy.cli_args import positive_int
+from langpolicy.cli_scale import add_device_arg
 from langpolicy.lang.encoders import ENCODERS
+
+
+def _rank_argv(args: argparse.Namespace) -> list[str]:
+    """The `policy train` arguments each DDP process gets (all but --ddp)."""
+    argv = ["--data", *args.data, "--out", args.out, "--encoder", args.encoder]
+    argv += ["--device", args.device] + (["--resume"] if args.resume else [])
+    if args.val_data:
+        argv += ["--val-data", *args.val_data]
+    if args.glove:
+        argv += ["--glove", args.glove]
+    return argv + (["--set", *args.set] if args.set else [])
 
 
 def cmd_policy_train(args: argparse.Namespace) -> int:
     from langpolicy.policy.model import PolicyConfig
     from langpolicy.train import TrainConfig, train_on_dataset
 
+    if args.ddp:
+        from langpolicy.distributed import launch
+
+        return launch(args.ddp, _rank_argv(args))
     cfg = TrainConfig(policy=PolicyConfig(encoder=args.encoder)).with_overrides(args.set or [])
     trainer = train_on_dataset(
         args.data,
@@ -21,7 +38,10 @@ def cmd_policy_train(args: argparse.Namespace) -> int:
         val_data=args.val_data or (),
         resume=args.resume,
         glove_path=args.glove,
+        device=args.device,
     )
+    if not trainer.is_main:
+        return 0
     last = trainer.history[-1] if trainer.history else {}
     print(json.dumps({"step": trainer.step, "best_val_loss": trainer.best_val, **last}, indent=2))
     return 0
@@ -83,6 +103,15 @@ def add_policy_parsers(sub: Any) -> None:
         help="config overrides, e.g. steps=4000 batch_size=64 policy.controller_hidden=32",
     )
     q.add_argument("--resume", action="store_true", help="continue RUN/last exactly")
+    add_device_arg(q)
+    q.add_argument(
+        "--ddp",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="data-parallel training in N processes of this machine (torchrun; "
+        "see docs/scale.md); the global batch_size is split between them",
+    )
     q.set_defaults(func=cmd_policy_train)
     q = psub.add_parser(
         "export", help="copy a trained policy (e.g. to ship it), changing run-time settings"

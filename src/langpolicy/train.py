@@ -13,6 +13,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from langpolicy import distributed as D
+from langpolicy.device import resolve_device
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.augment import StateNoise, perturb_states, word_offsets
@@ -82,9 +84,13 @@ class Trainer:
         log: Callable[[str], None] = print,
         extra: dict[str, Any] | None = None,
         progress: bool = True,
+        device: str = "cpu",
     ) -> None:
         self.cfg, self.train_set, self.val_set = cfg, train, validation
-        self.progress = progress
+        self.device = resolve_device(device)
+        self.ranks = D.from_env(self.device)  # a torchrun launch: this process is one rank
+        self.is_main = self.ranks is None or self.ranks.is_main
+        self.progress = progress and self.is_main
         self.extra = dict(extra or {})
         self.out = Path(out)
         self.log = log
@@ -105,6 +111,8 @@ class Trainer:
                 "vectors through the semantic model; set word_noise=0"
             )
         self.policy.normalizer.fit(np.concatenate([np.asarray(s["states"]) for s in samples]))
+        self.policy.to(self.device)
+        self._model = self.policy if self.ranks is None else D.wrap(self.policy, self.device)
         self._samples = samples
         self.opt = torch.optim.Adam(
             [p for p in self.policy.parameters() if p.requires_grad],
@@ -127,6 +135,8 @@ class Trainer:
         )
 
     def save(self, name: str = "last") -> None:
+        if not self.is_main:  # DDP: rank 0 alone writes (every rank holds the same weights)
+            return
         extra = {
             **self.extra,
             "step": self.step,
@@ -176,13 +186,14 @@ class Trainer:
         if noise.active:  # drawn from the data generator, so --resume repeats it exactly
             batch[K.OBSERVED_STATES] = perturb_states(batch[K.STATES], noise, self._gen)
         if self.cfg.word_noise > 0:  # from the data generator too: --resume repeats it
-            table = self.policy.words.embedding.weight.detach()[1:]  # (N, d), row 0 = padding
+            table = self.policy.words.embedding.weight.detach()[1:].cpu()  # (N, d), 0 = padding
             batch[K.WORD_NOISE] = word_offsets(
                 batch[K.WORD_MASK], table, self.cfg.word_noise, self._gen
             )
         if self.cfg.loss_steps > 0:
             batch[K.LOSS_STEPS] = sample_loss_steps(batch[K.LENGTH], self.cfg.loss_steps, self._gen)
-        return batch
+        # drawn on the CPU from the data generator (the same on every device), then moved
+        return {k: v.to(self.device) for k, v in batch.items()}
 
     @torch.no_grad()
     def validate(self) -> dict[str, float]:
@@ -198,6 +209,7 @@ class Trainer:
         totals: dict[str, float] = {}
         count = 0
         for batch in loader:
+            batch = {k: v.to(self.device) for k, v in batch.items()}
             _, info = self.policy(batch)
             nb = int(batch[K.LENGTH].shape[0])
             for k, v in info.items():
@@ -213,7 +225,7 @@ class Trainer:
 
         cfg = self.cfg
         torch.set_num_threads(cfg.threads)
-        writer = SummaryWriter(str(self.out / "tb"))
+        writer = SummaryWriter(str(self.out / "tb")) if self.is_main else None
         start = time.perf_counter()
         bar = tqdm(
             total=cfg.steps, initial=self.step, desc="train", unit="step", disable=not self.progress
@@ -224,21 +236,22 @@ class Trainer:
         while self.step < stop:
             for g in self.opt.param_groups:
                 g["lr"] = self._lr()
-            loss, info = self.policy(self._next_batch())
+            loss, info = self._loss(self._next_batch())
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.grad_clip)
             self.opt.step()
             self.step += 1
             bar.update(1)
-            if self.step % cfg.log_every == 0:
+            if self.step % cfg.log_every == 0 and writer is not None:
                 for k, v in info.items():
                     writer.add_scalar(f"train/{k}", v, self.step)
                 bar.set_postfix(loss=f"{info['loss']:.4f}", att=f"{info['attention_accuracy']:.2f}")
             if self.step % cfg.eval_every == 0 or self.step == cfg.steps:
-                val = self.validate()
+                val = self.validate() if self.is_main else {}
                 for k, v in val.items():
-                    writer.add_scalar(f"val/{k}", v, self.step)
+                    if writer is not None:
+                        writer.add_scalar(f"val/{k}", v, self.step)
                 row = {
                     "step": self.step,
                     "wall_s": time.perf_counter() - start,
@@ -253,15 +266,27 @@ class Trainer:
                 self.save("last")
             if cfg.snapshot_every and self.step % cfg.snapshot_every == 0:
                 self.save(f"step-{self.step:06d}")
-            if cfg.budget_minutes and time.perf_counter() - start > 60 * cfg.budget_minutes:
+            if cfg.budget_minutes and self._over_budget(start):
                 self.save("last")
                 self.log(f"stopped at step {self.step}: budget of {cfg.budget_minutes} min used")
                 break
         bar.close()
-        writer.close()
-        if not (self.out / "best.safetensors").is_file():
+        if writer is not None:
+            writer.close()
+        if self.is_main and not (self.out / "best.safetensors").is_file():
             self.save("best")
+        D.barrier()  # the others wait until rank 0 has written
         return info
+
+    def _loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        """The step's loss: the whole batch here, or this rank's slice of it under DDP."""
+        if self.ranks is None:
+            return self._model(batch)
+        return D.sharded_loss(self._model, batch, self.ranks)
+
+    def _over_budget(self, start: float) -> bool:
+        over = time.perf_counter() - start > 60 * self.cfg.budget_minutes
+        return over if self.ranks is None else D.any_rank(over)  # one decision for all ranks
 
 
 def _check_out(out: str | Path) -> None:
@@ -300,18 +325,31 @@ def train_on_dataset(
     val_data: Sequence[str | Path] = (),
     resume: bool = False,
     glove_path: str | None = None,
+    device: str = "cpu",
 ) -> Trainer:
     """Train on the train split of dataset directories; validate on the validation split of
     `val_data` (or of `data` when none is given). Train and validation never share a scene:
-    their seeds come from disjoint ranges (langpolicy.sim.seeds)."""
+    their seeds come from disjoint ranges (langpolicy.sim.seeds). Under torchrun, each
+    process is one rank of data-parallel training (langpolicy.distributed)."""
     _check_out(out)  # before any work
+    resolve_device(device)
     train_samples = load_samples(data, "train", cfg.candidates)
     val_samples = load_samples(val_data or data, "validation", cfg.candidates)
     if not train_samples:
         raise InvalidInputError(f"no training samples (train split) in {list(map(str, data))}")
     extra = {"data": [str(Path(d).resolve()) for d in data], **step_limits(train_samples)}
-    trainer = Trainer(cfg, train_samples, val_samples or None, out, glove_path, extra=extra)
+    trainer = Trainer(
+        cfg, train_samples, val_samples or None, out, glove_path, extra=extra, device=device
+    )
     if resume:
         trainer.resume()
     trainer.run()
     return trainer
+
+
+if __name__ == "__main__":  # torchrun --nproc-per-node N -m langpolicy.train <policy train args>
+    import sys
+
+    from langpolicy.cli import main  # the command line's parsing, for the launched ranks
+
+    sys.exit(main(["policy", "train", *sys.argv[1:]]))

@@ -18,7 +18,7 @@ def save_weights(path: str | Path, module: torch.nn.Module, meta: dict[str, str]
     """Write `module`'s state to `path` (.safetensors) with `meta` as its header, atomically."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    tensors = {k: v.detach().contiguous() for k, v in module.state_dict().items()}
+    tensors = {k: v.detach().cpu().contiguous() for k, v in module.state_dict().items()}
     tmp = p.with_name(p.name + ".tmp")
     save_file(tensors, str(tmp), metadata=meta)
     os.replace(tmp, p)
@@ -61,7 +61,7 @@ def load_state(path: str | Path) -> dict[str, Any]:
     if not p.is_file():
         raise CheckpointError(f"training state not found: {p}")
     try:
-        out: dict[str, Any] = torch.load(p, weights_only=True)
+        out: dict[str, Any] = torch.load(p, weights_only=True, map_location="cpu")
         return out
     except Exception as err:  # torch raises a variety of types for a corrupt file
         raise CheckpointError(f"{p}: corrupted training state ({err})") from err

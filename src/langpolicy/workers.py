@@ -198,19 +198,7 @@ class WorkerPool:
         self, items: Iterable[tuple[Any, Any]], window: int | None = None
     ) -> Iterator[tuple[Any, Any]]:
         """(key, result) for every (key, item), as they finish, `window` in flight at most."""
-        limit = window or 2 * len(self.procs)
-        pending = iter(items)
-        exhausted = False
-        while True:
-            while not exhausted and self.busy < limit:
-                nxt = next(pending, None)
-                if nxt is None:
-                    exhausted = True
-                    break
-                self.submit(*nxt)
-            if not self._running:
-                return
-            yield self.next_result()
+        return map_unordered(self, items, window or 2 * len(self.procs))
 
     def close(self, timeout: float = 5.0) -> None:
         """Stop every worker (asking first, then SIGTERM, then SIGKILL) and wait for them."""
@@ -247,3 +235,22 @@ class WorkerPool:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def map_unordered(
+    pool: Any, items: Iterable[tuple[Any, Any]], limit: int
+) -> Iterator[tuple[Any, Any]]:
+    """(key, result) for every (key, item) through `pool` (submit, busy, next_result), as
+    they finish, `limit` in flight at most."""
+    pending = iter(items)
+    exhausted = False
+    while True:
+        while not exhausted and pool.busy < limit:
+            nxt = next(pending, None)
+            if nxt is None:
+                exhausted = True
+                break
+            pool.submit(*nxt)
+        if not pool.busy:
+            return
+        yield pool.next_result()

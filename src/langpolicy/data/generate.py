@@ -7,7 +7,7 @@ import os
 import socket
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +34,8 @@ from langpolicy.data.record import build_episode, make_env
 from langpolicy.data.schema import DatasetError, EpisodeRecord, FailureRecord
 from langpolicy.data.shards import ChunkInfo, read_chunk_info, write_chunk
 from langpolicy.errors import InvalidInputError, LangPolicyError
+from langpolicy.parallel import Backend, Job, Pool, connect, current_backend, open_pool
 from langpolicy.sim.seeds import SPLIT_RANGES
-from langpolicy.workers import WorkerPool
 
 Result = EpisodeRecord | FailureRecord
 
@@ -87,6 +87,8 @@ class GenerateConfig:
     allow_test_seeds: bool = False
     heldout_words: bool = False
     progress: bool = True
+    backend: Backend | None = None
+    """Where the episodes are built (langpolicy.parallel); None: current_backend()."""
 
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
@@ -145,21 +147,21 @@ def _worker_run(state: dict[str, Any], seed: int) -> Result:
 
 
 class _Runner:
-    """Runs seeds in-process (workers == 1) or on worker processes (langpolicy.workers: a
-    worker that dies stops the run with an error naming it; Ctrl-C reaches this process
-    alone; no worker outlives it)."""
+    """Runs seeds in-process (local, workers == 1), on worker processes (langpolicy.workers:
+    a worker that dies stops the run with an error naming it; Ctrl-C reaches this process
+    alone; no worker outlives it) or as Ray tasks (langpolicy.parallel: a task whose worker
+    dies is run again)."""
 
-    def __init__(self, workers: int, heldout_words: bool) -> None:
+    def __init__(self, workers: int, heldout_words: bool, backend: Backend) -> None:
         self.heldout = heldout_words
         self.queue: list[int] = []
         self.env: Any = None
-        self.pool: WorkerPool | None = None
-        if workers > 1:
+        self.pool: Pool | None = None
+        if workers > 1 or not backend.is_local:
             os.environ.setdefault("MUJOCO_GL", "egl")
-            self.pool = WorkerPool(
-                workers, _worker_init, (heldout_words,), _worker_run, "generate worker"
-            )
-        self.window = 2 * workers if workers > 1 else 1
+            job = Job(_worker_init, (heldout_words,), _worker_run, "generate worker")
+            self.pool = open_pool(backend, workers, job)
+        self.window = 1 if self.pool is None else 2 * workers
 
     def submit(self, seed: int) -> None:
         if self.pool is None:
@@ -226,8 +228,12 @@ def _own_share(args: DatasetArgs, shard: ShardSpec) -> int:
 def generate(cfg: GenerateConfig) -> GenerateResult:
     """Generate (or resume) the dataset in `cfg.out`; see docs/dataset.md for the design.
 
-    Raises DatasetError when another process already runs this shard into `cfg.out`.
+    Raises DatasetError when another process already runs this shard into `cfg.out`, and
+    BackendError (before anything is written) when the Ray backend cannot run.
     """
+    cfg = replace(cfg, backend=cfg.backend or current_backend())
+    if cfg.backend is not None and not cfg.backend.is_local:
+        connect(cfg.backend)
     prepare_dir(Path(cfg.out), cfg.args)
     shard = cfg.shard
     with running_alone(Path(cfg.out), f"shard-{shard.index}-of-{shard.count}"):
@@ -245,11 +251,13 @@ def _generate(cfg: GenerateConfig) -> GenerateResult:
     root, args, shard = Path(cfg.out), cfg.args, cfg.shard
     known, redo = _scan(cfg, root)
     me = str(shard)
+    backend = cfg.backend or current_backend()  # set by generate()
 
     def start_shard(data: Manifest) -> None:
         data["shards"][me] = {
             "status": "running",
             "workers": cfg.workers,
+            "backend": backend.kind,
             "host": socket.gethostname(),
             "pid": os.getpid(),
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -265,7 +273,7 @@ def _generate(cfg: GenerateConfig) -> GenerateResult:
         desc=f"generate {root.name}" + (f" shard {me}" if shard.count > 1 else ""),
         dynamic_ncols=True,
     )
-    runner = _Runner(cfg.workers, cfg.heldout_words)
+    runner = _Runner(cfg.workers, cfg.heldout_words, backend)
     pending: dict[int, _Pending] = {}
     written: list[int] = []
     attempted = new_failures = 0

@@ -10,6 +10,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from langpolicy.device import policy_on
 from langpolicy.errors import InvalidInputError, LangPolicyError
 from langpolicy.evaluate.metrics import quantity_matches
 from langpolicy.evaluate.perception import make_perception
@@ -120,18 +121,20 @@ def run_command(
     force: bool = False,
     ask: Ask | None = None,
     status: Callable[[str], None] | None = None,
+    device: str = "cpu",
 ) -> RunReport:
     """Build the seed's scene, ground the sentences, run the policy on them, write film,
     plots and JSON; the outcome is judged against the sentences.
 
     A sentence that fits no object or several raises RefusedError before any physics step,
     unless `ask` resolves it with a person or `force` acts anyway. `perception` "detector"
-    (the shipped one unless `detector` is given) or "oracle"."""
+    (the shipped one unless `detector` is given) or "oracle"; `device` where the policy
+    acts (langpolicy.device)."""
     say = status or (lambda _: None)
     if not pick_text.strip():
         raise InvalidInputError("the pick sentence is empty; say which cup to pick up")
     say("loading the policy and the grounder")
-    policy = load_policy(model)
+    policy = policy_on(load_policy(model), device)
     extra = extra_info(model)
     cfg = RunnerConfig(
         max_pick_steps=int(extra.get("max_pick_steps", 250)),

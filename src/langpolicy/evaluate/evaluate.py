@@ -21,7 +21,7 @@ from tqdm import tqdm
 from langpolicy.errors import InvalidInputError, LangPolicyError, unknown
 from langpolicy.evaluate.metrics import joint_mae, summarize
 from langpolicy.evaluate.tasks import TaskSpec, resolve
-from langpolicy.workers import WorkerPool
+from langpolicy.parallel import Backend, Job, connect, current_backend, open_pool
 
 MODES: Final[tuple[str, ...]] = ("cl", "gt")
 __all__ = [
@@ -53,6 +53,8 @@ class EvalSettings:
     video_dir: str | None = None
     grounding: str = "instruction"
     """RunnerConfig.grounding: "instruction" (the default), "check" or "off"."""
+    device: str = "cpu"
+    """Where the policy acts (langpolicy.device); not part of the run's arguments."""
 
     def __post_init__(self) -> None:
         from langpolicy.evaluate.runner import GROUNDING_MODES
@@ -79,13 +81,14 @@ class _Evaluator:
     """One process's policy, runner config and perception; runs one episode per call."""
 
     def __init__(self, settings: EvalSettings) -> None:
+        from langpolicy.device import policy_on
         from langpolicy.evaluate.perception import make_perception
         from langpolicy.evaluate.runner import RunnerConfig
         from langpolicy.policy.checkpoint import extra_info, load_policy
         from langpolicy.sim.variation import Push
 
         self.settings = settings
-        self.policy = load_policy(settings.model)
+        self.policy = policy_on(load_policy(settings.model), settings.device)
         make_perception(settings.perception, np.random.default_rng(0), settings.detector)
         extra = extra_info(settings.model)
         self.cfg = RunnerConfig(
@@ -174,14 +177,18 @@ def _run_item(evaluator: _Evaluator, item: EpisodeItem) -> dict[str, Any]:
 
 
 @contextmanager
-def _runner(settings: EvalSettings, workers: int, local: _Evaluator) -> Iterator[Any]:
+def _runner(
+    settings: EvalSettings, workers: int, local: _Evaluator, backend: Backend
+) -> Iterator[Any]:
     """A function mapping items to records (unordered): in process (`local`, loaded by the
-    caller, which checked the model and the detector so), or on worker processes."""
-    if workers == 1:
+    caller, which checked the model and the detector so), on worker processes, or as Ray
+    tasks (langpolicy.parallel)."""
+    if workers == 1 and backend.is_local:
         yield lambda items: map(local.run, items)
         return
     os.environ.setdefault("MUJOCO_GL", "egl")
-    with WorkerPool(workers, _init_process, (settings,), _run_item, "evaluation worker") as pool:
+    job = Job(_init_process, (settings,), _run_item, "evaluation worker")
+    with open_pool(backend, workers, job) as pool:
         yield lambda items: (rec for _, rec in pool.map_unordered((i.index, i) for i in items))
 
 
@@ -482,6 +489,8 @@ def evaluate_seeds(
     progress: bool = True,
     out: str | Path | None = None,
     grounding: str = "instruction",
+    backend: Backend | None = None,
+    device: str = "cpu",
 ) -> dict[str, Any]:
     """Episodes on the first `episodes` seeds from `start` whose expert demonstration
     succeeds (skipped seeds are counted), or on the given `tasks` (one episode each, the
@@ -492,7 +501,9 @@ def evaluate_seeds(
     seeds to OUT/skipped.jsonl), the metrics are computed from that file into
     OUT/metrics.json, and a rerun with the same arguments resumes (finished seeds are not
     run again); other arguments are refused, naming the one that differs. Ctrl-C keeps what
-    finished (KeyboardInterrupt, with a message saying so)."""
+    finished (KeyboardInterrupt, with a message saying so). `backend` (default:
+    langpolicy.parallel.current_backend()) runs the episodes; the results do not depend on it."""
+    backend = backend or current_backend()
     out_dir = None if out is None else check_out_dir(out)
     settings = EvalSettings(
         str(model),
@@ -506,6 +517,7 @@ def evaluate_seeds(
         expert,
         None if video_dir is None else str(video_dir),
         grounding,
+        device,
     )
     if workers < 1 or episodes < 1:
         raise InvalidInputError(f"workers and episodes must be >= 1, got {workers}, {episodes}")
@@ -518,6 +530,8 @@ def evaluate_seeds(
         raise InvalidInputError(f"no policy at {settings.model}")
     # model and detector loaded and checked here, before any directory or worker
     local = _Evaluator(settings)
+    if not backend.is_local:
+        connect(backend)
     run_dir = None
     if out_dir is not None:
         args = run_arguments(settings, start, episodes, allow_validation, tasks)
@@ -543,7 +557,8 @@ def evaluate_seeds(
         elif bar.n < want_total:
             bar.update(1)
 
-    speculate = expert_filter and workers > 1  # in one process, the loop runs what it needs
+    # in one process, the loop runs what it needs
+    speculate = expert_filter and (workers > 1 or not backend.is_local)
     try:
         try:
             if tasks is not None:
@@ -553,13 +568,13 @@ def evaluate_seeds(
                     if i not in done
                 ]
                 if items:
-                    with _runner(settings, workers, local) as run_items:
+                    with _runner(settings, workers, local, backend) as run_items:
                         for rec in run_items(items):
                             record(rec)
             else:
                 batch = _next_seeds(done, start, episodes, speculate)
                 if batch:
-                    with _runner(settings, workers, local) as run_items:
+                    with _runner(settings, workers, local, backend) as run_items:
                         while batch:
                             items = [EpisodeItem(s - start, TaskSpec(s), str(s)) for s in batch]
                             for rec in run_items(items):
@@ -580,7 +595,9 @@ def evaluate_seeds(
         meta = {
             "n_skipped": len(skipped),
             "seeds": {"start": seeds[0] if tasks is None else None, "skipped": skipped},
-            "config": {k: v for k, v in vars(settings).items() if k not in ("model", "video_dir")}
+            "config": {
+                k: v for k, v in vars(settings).items() if k not in ("model", "video_dir", "device")
+            }
             | {"model": str(model), "tasks": tasks is not None},
         }
         if run_dir is not None:

@@ -40,7 +40,8 @@ class Detector:
         """(B, 320, 569, 3) uint8 camera images -> per image up to 6 detections, best first."""
         cfg = self.config
         x = to_input(images, (cfg.input_height, cfg.input_width))  # (B, 3, h, w)
-        return decode(self.net(x), self.decode_config)
+        device = next(self.net.parameters()).device  # the network's (--device)
+        return decode(self.net(x.to(device)).cpu(), self.decode_config)
 
     def detect(self, image: np.ndarray) -> list[Detection]:
         """One (320, 569, 3) uint8 camera image -> up to 6 detections, best first."""

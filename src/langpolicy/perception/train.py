@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from langpolicy.device import resolve_device
 from langpolicy.errors import InvalidInputError
 from langpolicy.overrides import coerce_override, split_override
 from langpolicy.perception.detector import Detector, load_detector, save_detector
@@ -150,6 +151,7 @@ class DetectorTrainer:
         validation: ImageSet | None,
         out: str | Path,
         log: Callable[[str], None] = print,
+        device: str = "cpu",
     ) -> None:
         if len(train) == 0:
             raise InvalidInputError("the detector's training image set is empty")
@@ -158,7 +160,8 @@ class DetectorTrainer:
         self.out.mkdir(parents=True, exist_ok=True)
         self.log = log
         torch.manual_seed(cfg.seed)
-        self.net = DetectorNet(cfg.network)
+        self.device = resolve_device(device)
+        self.net = DetectorNet(cfg.network).to(self.device)
         self.opt = torch.optim.AdamW(
             self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
         )
@@ -271,6 +274,7 @@ class DetectorTrainer:
             )
             if cfg.augment:
                 x = augment(x, self._gen)
+            x, heat, cls, size, offset = (t.to(self.device) for t in (x, heat, cls, size, offset))
             loss, info = detection_loss(self.net(x), heat, cls, size, offset)
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
@@ -331,6 +335,7 @@ def train_detector(
     image_config: Any = None,
     resume: bool = False,
     workers: int = 2,
+    device: str = "cpu",
 ) -> DetectorTrainer:
     """The whole recipe: render (or reuse) the training and validation images, then train.
 
@@ -339,6 +344,7 @@ def train_detector(
     """
     from langpolicy.perception.images import ImageSetConfig, load_image_set, render_image_set
 
+    resolve_device(device)  # before any rendering
     run = Path(out)
     train_dir = Path(images) if images else run / "images"
     if images is None:
@@ -346,7 +352,9 @@ def train_detector(
     val_dir = Path(val_images) if val_images else run / "val-images"
     if val_images is None:
         render_image_set(val_dir, ImageSetConfig(**VALIDATION_IMAGES), workers)  # type: ignore[arg-type]
-    trainer = DetectorTrainer(cfg, load_image_set(train_dir), load_image_set(val_dir), run)
+    trainer = DetectorTrainer(
+        cfg, load_image_set(train_dir), load_image_set(val_dir), run, device=device
+    )
     if resume:
         trainer.resume()
     trainer.run()

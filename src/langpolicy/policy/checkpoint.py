@@ -63,7 +63,7 @@ def _weights_bytes(policy: PolicyModule, meta: dict[str, str]) -> bytes:
     """The .safetensors file of `policy` with header `meta`, built in memory."""
     from safetensors.torch import save
 
-    tensors = {k: v.detach().contiguous() for k, v in policy.state_dict().items()}
+    tensors = {k: v.detach().cpu().contiguous() for k, v in policy.state_dict().items()}
     return save(tensors, metadata=meta)
 
 

@@ -140,14 +140,15 @@ def gru_sequence(
 ) -> torch.Tensor:
     """The output of `gru(x, h0)[0]` for a one-layer, batch-first, unidirectional nn.GRU.
 
-    x (B, T, I), h0 (1, B, H) -> h (B, T, H). Outside autograd (inference, no_grad) it
-    simply calls the module. `native`: use the compiled kernel (None: where it is available
-    and the tensors are float32 on the CPU; True demands it).
+    x (B, T, I), h0 (1, B, H) -> h (B, T, H). Outside autograd (inference, no_grad) and on
+    CUDA (cuDNN's GRU: one fused kernel per sequence) it simply calls the module.
+    `native`: use the compiled kernel (None: where it is available and the tensors are
+    float32 on the CPU; True demands it).
     """
     if gru.num_layers != 1 or gru.bidirectional or not gru.batch_first or not gru.bias:
         raise ValueError("gru_sequence supports a one-layer, batch-first, biased, one-way GRU")
-    if not torch.is_grad_enabled():
-        return gru(x, h0)[0]
+    if not torch.is_grad_enabled() or x.device.type == "cuda":
+        return gru(x, h0)[0]  # outside autograd, or on a GPU: cuDNN's fused GRU
     w_ih, b_ih, w_hh, b_hh = (
         cast(torch.Tensor, getattr(gru, name))
         for name in ("weight_ih_l0", "bias_ih_l0", "weight_hh_l0", "bias_hh_l0")

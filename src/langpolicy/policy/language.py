@@ -66,7 +66,8 @@ class WordTable(nn.Module):
             return
         layer = MINILM_LAYERS[self.encoder]
         vectors = torch.as_tensor(minilm_word_vectors(new, layer=layer), dtype=torch.float32)
-        weight = torch.cat([self.embedding.weight.detach(), vectors])
+        old = self.embedding.weight.detach()
+        weight = torch.cat([old, vectors.to(old.device)])
         self.embedding = nn.Embedding.from_pretrained(weight, freeze=True, padding_idx=PAD)
         for w in new:
             self.vocab.append(w)

@@ -24,7 +24,7 @@ from langpolicy.policy.base import (
 from langpolicy.policy.config import CLASS_ENCODINGS, N_CLASSES, PolicyConfig
 from langpolicy.policy.controller import Controller
 from langpolicy.policy.language import WordTable
-from langpolicy.policy.losses import LossWeights, attention_loss, masked_mse
+from langpolicy.policy.losses import LossWeights, attention_loss, masked_mse, mean_mse
 from langpolicy.policy.normalize import Normalizer
 
 __all__ = [
@@ -121,7 +121,7 @@ class LanguagePolicy(PolicyModule):
                 l_traj = l_next + self._whole_trajectory_loss(y, w, mask, batch[K.LENGTH])
             l_phi = masked_mse(phi, phi_star, mask)  # (B, T)
             l_w = masked_mse(w[:, 1:], w[:, :-1], step_mask)
-        l_delta = F.mse_loss(delta, 1.0 / (length - 1).clamp(min=1))
+        l_delta = mean_mse(delta, 1.0 / (length - 1).clamp(min=1))
         if self.has_attention:
             l_att = attention_loss(logits, batch[K.ATTENTION_LABEL])
         else:  # no attention to supervise (the FF-attention ablation)
@@ -213,7 +213,8 @@ class LanguagePolicy(PolicyModule):
         """One control step in O(1): the recurrent state is carried between calls."""
         if self._e is None or self._hidden is None or self._attention is None:
             raise InvalidInputError("call reset(...) before act(...)")
-        r = self.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))  # (1, D)
+        dev = self.normalizer.low.device
+        r = self.normalizer(torch.as_tensor(check_state(state), device=dev).unsqueeze(0))  # (1,D)
         nxt, w, phi, delta, self._hidden = self.controller.step(r, self._hidden, self._e)
         if self.monotone_phase:
             # Deviation (inference only): the phase never stalls. Where the demonstrations
@@ -223,13 +224,13 @@ class LanguagePolicy(PolicyModule):
             phi = self.bounded_phase(phi, self._phi, delta)
             nxt = self.controller.primitive((phi + delta).unsqueeze(-1), w).squeeze(-2)
             self._phi = phi
-        phases = torch.linspace(float(phi[0]), 1.0, horizon).unsqueeze(0)  # (1, P)
+        phases = torch.linspace(float(phi[0]), 1.0, horizon, device=dev).unsqueeze(0)  # (1, P)
         traj = self.controller.primitive(phases, w)  # (1, P, D)
         return ActOutput(
-            target=self.normalizer.inverse(nxt)[0].numpy().astype(np.float64),
+            target=self.normalizer.inverse(nxt)[0].cpu().numpy().astype(np.float64),
             attention=self._attention.copy(),
             phi=float(phi[0]),
-            trajectory=self.normalizer.inverse(traj)[0].numpy().astype(np.float64),
+            trajectory=self.normalizer.inverse(traj)[0].cpu().numpy().astype(np.float64),
         )
 
 
@@ -246,10 +247,11 @@ def start_subtask(
     `initial_hidden` controller (ours, and the FF-step ablation). `choice` (with
     `config.commit_attention`): the candidate e' reads instead of the most attended one."""
     f, m = check_candidates(features, candidate_mask)
-    ids, wmask = policy.words.ids([sentence], extend=True, warn=True)
+    dev = policy.normalizer.low.device  # the policy's device (--device)
+    ids, wmask = (t.to(dev) for t in policy.words.ids([sentence], extend=True, warn=True))
     words = policy.words(ids)  # (1, L, d)
-    feats = policy.encode_features(torch.as_tensor(f).unsqueeze(0))  # (1, C, F)
-    cmask = torch.as_tensor(m).unsqueeze(0)  # (1, C)
+    feats = policy.encode_features(torch.as_tensor(f, device=dev).unsqueeze(0))  # (1, C, F)
+    cmask = torch.as_tensor(m, device=dev).unsqueeze(0)  # (1, C)
     sem = policy.semantic
     cfg = policy.config
     if cfg.semantic_settings:  # deviations at run time: see PolicyConfig
@@ -265,8 +267,8 @@ def start_subtask(
         e = sem.task_embedding(feats, a_e, s_e)
     else:
         e, attn, _ = sem(words, wmask, feats, cmask)
-    r0 = policy.normalizer(torch.as_tensor(check_state(state)).unsqueeze(0))
-    return e, policy.controller.initial_hidden(r0), attn[0].numpy()
+    r0 = policy.normalizer(torch.as_tensor(check_state(state), device=dev).unsqueeze(0))
+    return e, policy.controller.initial_hidden(r0), attn[0].cpu().numpy()
 
 
 def committed(attn: torch.Tensor, cmask: torch.Tensor, choice: int | None = None) -> torch.Tensor:
@@ -280,4 +282,4 @@ def committed(attn: torch.Tensor, cmask: torch.Tensor, choice: int | None = None
             f"choice {idx} is not a candidate; candidates are slots "
             f"{torch.nonzero(cmask[0]).flatten().tolist()}"
         )
-    return F.one_hot(torch.tensor([idx]), cmask.shape[1]).to(attn.dtype)
+    return F.one_hot(torch.tensor([idx]), cmask.shape[1]).to(attn)

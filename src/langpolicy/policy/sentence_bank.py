@@ -47,7 +47,8 @@ class SentenceBank:
     def embeddings(self, policy: Any) -> torch.Tensor:
         """s of every bank sentence under `policy`'s sentence GRU: (N, S)."""
         if self._s is None:
-            ids, mask = policy.words.ids(list(self.sentences))
+            dev = policy.normalizer.low.device
+            ids, mask = (t.to(dev) for t in policy.words.ids(list(self.sentences)))
             self._s = policy.semantic.sentence(policy.words(ids), mask)
         return self._s
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from langpolicy.constants import N_DOF
@@ -25,7 +24,7 @@ from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.controller import DELTA_SCALE, mlp
 from langpolicy.policy.gru import gru_sequence
 from langpolicy.policy.language import WordTable
-from langpolicy.policy.losses import LossWeights, attention_loss, masked_mse
+from langpolicy.policy.losses import LossWeights, attention_loss, masked_mse, mean_mse
 from langpolicy.policy.model import start_subtask
 from langpolicy.policy.normalize import Normalizer
 
@@ -123,7 +122,7 @@ class FFStepPolicy(PolicyModule):
         )
         l_next = masked_mse(nxt[:, :-1], y[:, 1:], mask[:, 1:])  # ours' targets (config.target)
         l_phi = masked_mse(phi, phase_targets(length, r.shape[1]), mask)
-        l_delta = F.mse_loss(delta, 1.0 / (length.to(r.dtype) - 1).clamp(min=1))
+        l_delta = mean_mse(delta, 1.0 / (length.to(r.dtype) - 1).clamp(min=1))
         label = batch[K.ATTENTION_LABEL]
         l_att = attention_loss(logits, label)
         w = self.loss_weights
