@@ -82,7 +82,14 @@ def test_an_unreachable_address_is_an_error_within_the_timeout(
 def ray_session() -> Iterator[Any]:
     ray = pytest.importorskip("ray")
     os.environ.setdefault("MUJOCO_GL", "egl")
-    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
+    for attempt in range(3):  # Ray waits 30 s for its raylet: a loaded machine can miss that
+        try:
+            ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
+            break
+        except Exception:
+            ray.shutdown()
+            if attempt == 2:
+                raise
     yield ray
     ray.shutdown()
 
@@ -144,13 +151,13 @@ def test_a_killed_ray_driver_resumes_to_the_same_dataset(
     ]  # fmt: skip
     env = {**os.environ, "MUJOCO_GL": "egl"}
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 180
     while not chunk_files(out) and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.1)
     proc.kill()
-    proc.communicate()
+    _, err = proc.communicate()
     first = digests(out)
-    assert first and len(first) < len(digests(local_reference)), "kill came too late"
+    assert first and len(first) < len(digests(local_reference)), err.decode()[-2000:]
     assert load_manifest(out)["status"] != "complete"
     done = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr
