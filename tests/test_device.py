@@ -69,3 +69,59 @@ def test_the_commands_refuse_cuda_in_one_line_before_any_work(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no CUDA device here" in err[0] and "available: cpu" in err[0]
     assert not out.exists()
+
+
+# --- on a GPU (benchmarks/gpu_check.sh runs these; skipped elsewhere) ---------------------------
+cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU")
+
+
+@pytest.mark.cuda
+@cuda
+def test_the_gru_on_cuda_is_cudnns_with_the_cpu_numbers() -> None:
+    from langpolicy.policy.gru import gru_sequence
+
+    torch.manual_seed(0)
+    gru = torch.nn.GRU(7, 32, batch_first=True)
+    x, h0 = torch.randn(3, 50, 7), torch.randn(1, 3, 32)
+    want = gru_sequence(gru, x, h0)
+    want.sum().backward()
+    want_grad = gru.weight_hh_l0.grad.clone()
+    gru.zero_grad()
+    g = gru.cuda()
+    got = gru_sequence(g, x.cuda(), h0.cuda())
+    got.sum().backward()
+    assert torch.allclose(got.cpu(), want, atol=1e-4)
+    assert torch.allclose(g.weight_hh_l0.grad.cpu(), want_grad, atol=1e-3)
+
+
+@pytest.mark.cuda
+@cuda
+def test_a_policy_acts_on_cuda_as_on_the_cpu() -> None:
+    import numpy as np
+
+    features = np.random.default_rng(0).random((6, 5)).astype(np.float32)
+    mask, state = np.ones(6, bool), np.zeros(7)
+    runs = []
+    for device in ("cpu", "cuda"):
+        policy = policy_on(make_policy(), device)
+        attn = policy.reset(features, mask, "pick up the red cup", state)
+        out = [policy.act(state + 0.01 * t) for t in range(5)]
+        runs.append((attn, [o.target for o in out]))
+    assert np.allclose(runs[0][0], runs[1][0], atol=1e-5)
+    assert np.allclose(runs[0][1], runs[1][1], atol=1e-4)
+
+
+@pytest.mark.cuda
+@cuda
+def test_training_on_cuda_follows_the_cpu_run(tmp_path: Path) -> None:
+    from langpolicy.train import Trainer
+    from test_train import samples, tiny
+
+    weights = []
+    for device in ("cpu", "cuda"):
+        trainer = Trainer(tiny(3), samples(12), samples(4, seed=1), tmp_path / device,
+                          log=lambda _: None, progress=False, device=device)  # fmt: skip
+        trainer.run()
+        weights.append({k: v.cpu() for k, v in trainer.policy.state_dict().items()})
+    assert max(float((weights[0][k] - weights[1][k]).abs().max()) for k in weights[0]) < 1e-3
+    assert (tmp_path / "cuda" / "last.safetensors").is_file()
