@@ -12,4 +12,4 @@ fi
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
 # the tested versions (constraints.txt); pyproject.toml states the ranges a user may have
-python -m pip install -q -c constraints.txt -e ".[dev]"
+python -m pip install -q -c constraints.txt -e ".[dev,ray]"

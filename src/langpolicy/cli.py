@@ -15,6 +15,7 @@ from langpolicy.cli_export import add_export_parsers
 from langpolicy.cli_ground import add_ground_parsers
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
+from langpolicy.cli_scale import add_backend_args, add_device_arg, backend_of
 from langpolicy.errors import LangPolicyError
 from langpolicy.shipped import SHIPPED_POLICY
 
@@ -102,6 +103,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             ask=ask,
             status=_status,
             progress=not args.no_progress,
+            device=args.device,
         )
     except (RefusedError, EOFError) as err:
         groundings = getattr(err, "groundings", {})
@@ -144,6 +146,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         out=args.out,
         grounding=args.grounding,
         progress=not args.no_progress,
+        backend=backend_of(args),
+        device=args.device,
     )
     print_table(result["metrics"])
     return 0
@@ -173,6 +177,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         allow_test_seeds=args.allow_test_seeds,
         heldout_words=args.heldout_words,
         progress=not args.no_progress,
+        backend=backend_of(args),
         frames=args.frames,
     )
     result = generate(cfg)
@@ -266,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="act even on a sentence that fits no object or several (default: say so, exit 3)",
     )
     _perception_args(p)
+    add_device_arg(p)
     p.set_defaults(func=cmd_run)
 
     add_policy_parsers(sub)
@@ -317,6 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="do not skip seeds whose expert demonstration fails",
     )
+    add_backend_args(p)
+    add_device_arg(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(
@@ -339,6 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="also record the camera before every command (mp4 per sub-task; about 3x slower)",
     )
     no_progress_arg(p)
+    add_backend_args(p)
     p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("dataset", help="inspect or merge datasets")

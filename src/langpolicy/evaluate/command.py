@@ -12,6 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from langpolicy.data.candidates import CandidateSlots
+from langpolicy.device import policy_on
 from langpolicy.errors import InvalidInputError, LangPolicyError
 from langpolicy.evaluate.metrics import quantity_matches
 from langpolicy.evaluate.perception import make_perception
@@ -124,19 +125,21 @@ def run_command(
     ask: Ask | None = None,
     status: Callable[[str], None] | None = None,
     progress: bool = False,
+    device: str = "cpu",
 ) -> RunReport:
     """Build the seed's scene, ground the sentences, run the policy on them, write film,
     plots and JSON; the outcome is judged against the sentences.
 
     A sentence that fits no object or several raises RefusedError before any physics step,
     unless `ask` resolves it with a person or `force` acts anyway. `perception` "detector"
-    (the shipped one unless `detector` is given) or "oracle". `status` is told each stage;
-    `progress` draws a bar over the control steps (its total: both sub-tasks' step limits)."""
+    (the shipped one unless `detector` is given) or "oracle"; `device` where the policy
+    acts (langpolicy.device). `status` is told each stage; `progress` draws a bar over the
+    control steps (its total: both sub-tasks' step limits)."""
     say = status or (lambda _: None)
     if not pick_text.strip():
         raise InvalidInputError("the pick sentence is empty; say which cup to pick up")
     say("loading the policy and the grounder")
-    policy = load_policy(model)
+    policy = policy_on(load_policy(model), device)
     extra = extra_info(model)
     cfg = RunnerConfig(
         max_pick_steps=int(extra.get("max_pick_steps", 250)),

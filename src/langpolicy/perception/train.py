@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from langpolicy.device import resolve_device
 from langpolicy.errors import InvalidInputError
 from langpolicy.overrides import coerce_override, split_override
 from langpolicy.perception.detector import Detector, load_detector, save_detector
@@ -151,6 +152,7 @@ class DetectorTrainer:
         out: str | Path,
         log: Callable[[str], None] = print,
         progress: bool = True,
+        device: str = "cpu",
     ) -> None:
         if len(train) == 0:
             raise InvalidInputError("the detector's training image set is empty")
@@ -160,7 +162,8 @@ class DetectorTrainer:
         self.log = log
         self.progress = progress
         torch.manual_seed(cfg.seed)
-        self.net = DetectorNet(cfg.network)
+        self.device = resolve_device(device)
+        self.net = DetectorNet(cfg.network).to(self.device)
         self.opt = torch.optim.AdamW(
             self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
         )
@@ -279,6 +282,7 @@ class DetectorTrainer:
             )
             if cfg.augment:
                 x = augment(x, self._gen)
+            x, heat, cls, size, offset = (t.to(self.device) for t in (x, heat, cls, size, offset))
             loss, info = detection_loss(self.net(x), heat, cls, size, offset)
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
@@ -340,6 +344,7 @@ def train_detector(
     resume: bool = False,
     workers: int = 2,
     progress: bool = True,
+    device: str = "cpu",
 ) -> DetectorTrainer:
     """The whole recipe: render (or reuse) the training and validation images, then train.
 
@@ -348,6 +353,7 @@ def train_detector(
     """
     from langpolicy.perception.images import ImageSetConfig, load_image_set, render_image_set
 
+    resolve_device(device)  # before any rendering
     run = Path(out)
     train_dir = Path(images) if images else run / "images"
     if images is None:
@@ -357,7 +363,12 @@ def train_detector(
         val_cfg = ImageSetConfig(**VALIDATION_IMAGES)  # type: ignore[arg-type]
         render_image_set(val_dir, val_cfg, workers, progress)
     trainer = DetectorTrainer(
-        cfg, load_image_set(train_dir), load_image_set(val_dir), run, progress=progress
+        cfg,
+        load_image_set(train_dir),
+        load_image_set(val_dir),
+        run,
+        progress=progress,
+        device=device,
     )
     if resume:
         trainer.resume()
