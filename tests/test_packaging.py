@@ -5,6 +5,7 @@ environment runs, and scripts/setup.sh installs with it."""
 
 from __future__ import annotations
 
+import re
 import tomllib
 from importlib import metadata
 from pathlib import Path
@@ -73,6 +74,5 @@ def test_this_environment_runs_the_tested_set() -> None:
 
 
 def test_setup_installs_with_the_constraints() -> None:
-    assert (
-        'pip install -q -c constraints.txt -e ".[dev]"' in (ROOT / "scripts/setup.sh").read_text()
-    )
+    setup = (ROOT / "scripts/setup.sh").read_text()
+    assert re.search(r'pip install -q -c constraints\.txt -e "\.\[dev[a-z,]*\]"', setup)
