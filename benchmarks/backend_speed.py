@@ -22,6 +22,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from langpolicy.data.generate import GenerateConfig, generate
 from langpolicy.parallel import Backend
+from langpolicy.provenance import stamped
 
 
 def _noop() -> int:
@@ -89,7 +90,7 @@ def main() -> None:
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".tmp").write_text(json.dumps(summary, indent=2) + "\n")
+    out.with_suffix(".tmp").write_text(json.dumps(stamped(summary), indent=2) + "\n")
     out.with_suffix(".tmp").replace(out)
     print(f"ray_start_s: {ray_start:.1f}")
     for (kind, w), v in sorted(rate.items()):

@@ -29,6 +29,7 @@ from langpolicy.policy.augment import StateNoise, perturb_states
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import sample_loss_steps
 from langpolicy.policy.model import LanguagePolicy
+from langpolicy.provenance import stamped
 from langpolicy.reproduce.scale import SHIPPED_LOSS_STEPS, SHIPPED_RECIPE, SHIPPED_STATE_NOISE
 from train_speed import WORD_DIM, synthetic_batch
 
@@ -65,7 +66,8 @@ def _rank(rank: int, world: int, port: int, batch: int, steps: int, out: str) ->
     D.barrier()
     wall = time.perf_counter() - t0
     if rank == 0:
-        Path(out).write_text(json.dumps({"wall_s": wall, "sequences_per_s": steps * batch / wall}))
+        rate = {"wall_s": wall, "sequences_per_s": steps * batch / wall}
+        Path(out).write_text(json.dumps(stamped(rate)))
     D.shutdown()
 
 
@@ -109,7 +111,7 @@ def main() -> None:
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".tmp").write_text(json.dumps(summary, indent=2) + "\n")
+    out.with_suffix(".tmp").write_text(json.dumps(stamped(summary), indent=2) + "\n")
     out.with_suffix(".tmp").replace(out)
     print(f"(load average {load:.1f} before the run, {os.cpu_count()} CPUs)")
     print(f"train_sequences_per_s_1x1: {rows[1]['sequences_per_s']:.1f}")

@@ -28,6 +28,7 @@ import torch
 from langpolicy.device import resolve_device
 from langpolicy.perception.detector import Detector
 from langpolicy.perception.network import DetectorNet, NetworkConfig
+from langpolicy.provenance import stamped
 from langpolicy.reproduce.scale import SHIPPED_LOSS_STEPS, SHIPPED_RECIPE, SHIPPED_STATE_NOISE
 from langpolicy.train import TrainConfig, Trainer
 
@@ -148,7 +149,7 @@ def main() -> None:
     print(f"{name:>6} {args.steps:>5} {args.batch:>5} {sps:>11.1f} {act:>7.2f} {det:>7.2f}")
     out = Path(args.out or f"benchmarks/results/device_speed_{name}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".tmp").write_text(json.dumps(row, indent=2) + "\n")
+    out.with_suffix(".tmp").write_text(json.dumps(stamped(row), indent=2) + "\n")
     out.with_suffix(".tmp").replace(out)
     print(f"train_sequences_per_s_{name}: {sps:.1f}")
     print(f"act_ms_{name}: {act:.3f}")
