@@ -17,6 +17,18 @@ def test_srgb_to_lab_matches_the_textbook_values() -> None:
     assert srgb_to_lab(np.array([0.0, 0.0, 0.0])) == pytest.approx([0.0, 0.0, 0.0], abs=1e-6)
 
 
+def test_srgb_to_lab_on_both_segments_of_each_piecewise_curve() -> None:
+    # mid grey: sRGB's power segment, CIE's cube root: L* = 116 ((0.555/1.055)^2.4)^(1/3) - 16
+    assert srgb_to_lab(np.array([0.5, 0.5, 0.5])) == pytest.approx([53.39, 0.0, 0.0], abs=0.01)
+    # a very dark grey: sRGB's linear segment (0.02 / 12.92 = 0.001548) and CIE's linear one
+    # (Y below (6/29)^3 = 0.008856: L* = 903.3 Y = 1.398)
+    assert srgb_to_lab(np.array([0.02, 0.02, 0.02])) == pytest.approx([1.398, 0.0, 0.0], abs=0.002)
+    # just past sRGB's knee 0.04045 the two segments meet: 0.04045 / 12.92 = 0.003131
+    below, above = srgb_to_lab(np.array([0.04045] * 3)), srgb_to_lab(np.array([0.0405] * 3))
+    assert below[0] == pytest.approx(903.3 * 0.0031308, abs=0.002)
+    assert 0 < above[0] - below[0] < 0.01
+
+
 def test_survey_names_map_to_the_tabletop_colour_they_look_like() -> None:
     assert tabletop_color("scarlet") == "red"
     assert tabletop_color("Emerald") == "green"
