@@ -177,7 +177,9 @@ def test_ray_evaluate_writes_the_local_metrics_byte_for_byte(
     for name, backend, workers in (("local", None, 1), ("ray", RAY, 2)):
         out = tmp_path / name
         evaluate_seeds(model, 1_000_000, 3, workers=workers, out=out, backend=backend, **kw)
-        metrics[name] = (out / "metrics.json").read_bytes()
+        written = json.loads((out / "metrics.json").read_bytes())
+        assert written.pop("provenance")["date"]  # the run's own machine and time
+        metrics[name] = json.dumps(written, indent=2).encode()
         runs = [json.loads(x) for x in (out / "episodes.jsonl").read_text().splitlines()]
         assert sorted(r["seed"] for r in runs) == [1_000_000 + i for i in range(3)]
     assert metrics["ray"] == metrics["local"]
