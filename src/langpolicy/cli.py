@@ -12,6 +12,7 @@ from langpolicy.cli_args import positive_int, seed_arg
 from langpolicy.cli_ground import add_ground_parsers
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
+from langpolicy.cli_protocol import add_policy_spec_args, policy_spec
 from langpolicy.errors import LangPolicyError
 
 
@@ -123,8 +124,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     check_out_dir(args.out)  # before any work
     tasks = read_tasks(args.tasks, args.heldout_words) if args.tasks else None
+    model, policy, policy_args = policy_spec(args, None if args.policy else _model(args.model))
     result = evaluate_seeds(
-        _model(args.model),
+        model,
         args.seed,
         args.episodes,
         workers=args.workers,
@@ -140,6 +142,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         video_dir=Path(args.out) / "videos" if args.video else None,
         out=args.out,
         grounding=args.grounding,
+        policy=policy,
+        policy_args=policy_args,
     )
     print_table(result["metrics"])
     return 0
@@ -302,6 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="do not skip seeds whose expert demonstration fails",
     )
+    add_policy_spec_args(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(

@@ -8,6 +8,7 @@ import pytest
 
 from langpolicy.errors import InvalidInputError
 from langpolicy.evaluate.events import EpisodeProbe, nearest_object, push_due
+from langpolicy.evaluate.protocol import Action, Observation
 from langpolicy.evaluate.runner import RunnerConfig, generated_texts, run_episode
 from langpolicy.expert.rollout import run_expert
 from langpolicy.perception.oracle import OraclePerception
@@ -160,23 +161,19 @@ def test_probe_finds_grasp_pour_and_pushes_on_an_expert_replay() -> None:
 
 
 class _Replay:
-    """A stand-in policy that sends the expert's pick commands, then holds the last one; it
-    reports phi 1 after the last command if `finish`, else 0 throughout (never done)."""
-
-    has_attention = False
+    """A stand-in policy of the protocol that sends the expert's pick commands, then holds
+    the last one; it says done after the last command if `finish`, else never."""
 
     def __init__(self, commands: np.ndarray, finish: bool) -> None:
         self.commands, self.k, self.finish = commands, 0, finish
 
-    def reset(self, f: np.ndarray, m: np.ndarray, text: str, state: np.ndarray) -> np.ndarray:
+    def reset(self, instruction: str, observation: Observation) -> None:
         self.k = 0
-        return m / m.sum()
 
-    def act(self, state: np.ndarray, horizon: int = 20) -> ActOutput:
+    def act(self, observation: Observation) -> Action:
         target = self.commands[min(self.k, len(self.commands) - 1)]
         self.k += 1
-        phi = 1.0 if self.finish and self.k >= len(self.commands) else 0.0
-        return ActOutput(target, np.ones(1), phi, target[None])
+        return Action(target, self.finish and self.k >= len(self.commands))
 
 
 def test_a_timed_out_subtask_fails_even_where_the_physics_succeeds() -> None:
@@ -186,7 +183,7 @@ def test_a_timed_out_subtask_fails_even_where_the_physics_succeeds() -> None:
     cfg = RunnerConfig(max_pick_steps=len(demo.pick.commands) + 5, max_pour_steps=3)
     outcomes = {
         finish: run_episode(
-            _Replay(demo.pick.commands, finish),  # type: ignore[arg-type]
+            _Replay(demo.pick.commands, finish),
             scene,
             OraclePerception(np.random.default_rng(0)),
             cfg=cfg,

@@ -9,7 +9,7 @@ import hashlib
 import json
 import os
 import socket
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,6 +53,11 @@ class EvalSettings:
     video_dir: str | None = None
     grounding: str = "instruction"
     """RunnerConfig.grounding: "instruction" (the default), "check" or "off"."""
+    policy: str | None = None
+    """A policy of the protocol (langpolicy.evaluate.protocol), "package.module:factory",
+    scored instead of the checkpoint `model`."""
+    policy_args: tuple[tuple[str, Any], ...] = ()
+    """The keyword arguments the `policy` factory is called with."""
 
     def __post_init__(self) -> None:
         from langpolicy.evaluate.runner import GROUNDING_MODES
@@ -85,9 +90,16 @@ class _Evaluator:
         from langpolicy.sim.variation import Push
 
         self.settings = settings
-        self.policy = load_policy(settings.model)
+        self.policy: Any
+        if settings.policy is not None:
+            from langpolicy.evaluate.protocol import make_policy
+
+            self.policy = make_policy(settings.policy, dict(settings.policy_args))
+            extra = {}  # the runner's step limits
+        else:
+            self.policy = load_policy(settings.model)
+            extra = extra_info(settings.model)
         make_perception(settings.perception, np.random.default_rng(0), settings.detector)
-        extra = extra_info(settings.model)
         self.cfg = RunnerConfig(
             max_pick_steps=int(extra.get("max_pick_steps", 250)),
             max_pour_steps=int(extra.get("max_pour_steps", 320)),
@@ -211,6 +223,8 @@ FLAGS: Final[dict[str, str]] = {
     "tasks": "--tasks (the episodes it gives)",
     "grounding": "--grounding",
     "grounder_sha256": "the grounder (the shipped file's contents)",
+    "policy": "--policy",
+    "policy_args": "--policy-arg",
 }
 
 
@@ -244,9 +258,10 @@ def run_arguments(
     if tasks is not None:
         rows = json.dumps([vars(t) for t in tasks], sort_keys=True).encode()
         task_digest = hashlib.sha256(rows).hexdigest()
+    own = settings.policy is not None  # a protocol policy: no checkpoint file
     return {
-        "model": str(Path(settings.model).resolve()),
-        "model_sha256": _sha256(settings.model),
+        "model": None if own else str(Path(settings.model).resolve()),
+        "model_sha256": None if own else _sha256(settings.model),
         "perception": settings.perception,
         "detector": None if detector is None else str(detector.resolve()),
         "detector_sha256": _sha256(detector) if detector and detector.is_file() else None,
@@ -263,6 +278,8 @@ def run_arguments(
         "tasks": task_digest,
         "grounding": settings.grounding,
         "grounder_sha256": None if settings.grounding == "off" else _grounder_sha256(),
+        "policy": settings.policy,
+        "policy_args": dict(settings.policy_args) if own else None,
     }
 
 
@@ -463,7 +480,7 @@ def _check_same(out: Path, have: dict[str, Any], want: dict[str, Any]) -> None:
 
 
 def evaluate_seeds(
-    model: str | Path,
+    model: str | Path | None,
     start: int,
     episodes: int,
     *,
@@ -482,6 +499,8 @@ def evaluate_seeds(
     progress: bool = True,
     out: str | Path | None = None,
     grounding: str = "instruction",
+    policy: str | None = None,
+    policy_args: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Episodes on the first `episodes` seeds from `start` whose expert demonstration
     succeeds (skipped seeds are counted), or on the given `tasks` (one episode each, the
@@ -492,10 +511,16 @@ def evaluate_seeds(
     seeds to OUT/skipped.jsonl), the metrics are computed from that file into
     OUT/metrics.json, and a rerun with the same arguments resumes (finished seeds are not
     run again); other arguments are refused, naming the one that differs. Ctrl-C keeps what
-    finished (KeyboardInterrupt, with a message saying so)."""
+    finished (KeyboardInterrupt, with a message saying so).
+
+    `policy` ("package.module:factory") scores a policy of the protocol
+    (langpolicy.evaluate.protocol), made by calling the factory with `policy_args` in every
+    worker, instead of the checkpoint `model`; the metrics are the same."""
+    if (model is None) == (policy is None):
+        raise InvalidInputError("give a checkpoint (--model) or a policy (--policy), not both")
     out_dir = None if out is None else check_out_dir(out)
     settings = EvalSettings(
-        str(model),
+        "" if model is None else str(model),
         perception,
         None if detector is None else str(detector),
         mode,
@@ -506,6 +531,8 @@ def evaluate_seeds(
         expert,
         None if video_dir is None else str(video_dir),
         grounding,
+        policy,
+        tuple(sorted((policy_args or {}).items())),
     )
     if workers < 1 or episodes < 1:
         raise InvalidInputError(f"workers and episodes must be >= 1, got {workers}, {episodes}")
@@ -514,7 +541,7 @@ def evaluate_seeds(
         _check_seed(seed, allow_validation)
     if tasks is not None and not tasks:
         raise InvalidInputError("tasks is empty; give at least one episode")
-    if not Path(settings.model).is_file():
+    if policy is None and not Path(settings.model).is_file():
         raise InvalidInputError(f"no policy at {settings.model}")
     # model and detector loaded and checked here, before any directory or worker
     local = _Evaluator(settings)
@@ -581,7 +608,8 @@ def evaluate_seeds(
             "n_skipped": len(skipped),
             "seeds": {"start": seeds[0] if tasks is None else None, "skipped": skipped},
             "config": {k: v for k, v in vars(settings).items() if k not in ("model", "video_dir")}
-            | {"model": str(model), "tasks": tasks is not None},
+            | {"model": None if policy else str(model), "tasks": tasks is not None}
+            | {"policy_args": dict(settings.policy_args)},
         }
         if run_dir is not None:
             return run_dir.finish(kept, meta)

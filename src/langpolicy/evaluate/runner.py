@@ -13,8 +13,9 @@ from langpolicy.data.candidates import CandidateSlots
 from langpolicy.data.record import STREAM_LANGUAGE
 from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.evaluate.events import EpisodeProbe
+from langpolicy.evaluate.protocol import Action, ModulePolicy, Policy, as_action, observation
 from langpolicy.lang.describe import Description, describe_pick, describe_pour
-from langpolicy.policy.base import ActOutput, PolicyModule
+from langpolicy.policy.base import ActOutput, PolicyModule, uniform_attention
 from langpolicy.sim.env import ACTION_HIGH, ACTION_LOW, EnvConfig, TabletopEnv
 from langpolicy.sim.scene import Scene
 from langpolicy.sim.seeds import stream
@@ -166,7 +167,7 @@ def generated_texts(scene: Scene, heldout: bool = False) -> tuple[str, str]:
 
 def _subtask(
     env: TabletopEnv,
-    policy: PolicyModule,
+    policy: Policy,
     perception: Perception,
     state: np.ndarray,
     info: dict[str, Any],
@@ -179,25 +180,27 @@ def _subtask(
     probe: EpisodeProbe,
     feed: np.ndarray | None,
 ) -> tuple[np.ndarray, SubtaskOutcome, bool, dict[str, Any]]:
-    """One sub-task until phi >= phi_done or the step limit; returns (state, outcome,
+    """One sub-task until the policy says done (or the step limit); returns (state, outcome,
     blown up, info). `feed` (T, 7): the states the policy is given instead of the simulated
     ones (GT mode), the last one after T steps."""
     image = env.render()
     slots = perception.candidates(env, image, target)
     given = state if feed is None else feed[0]
-    attn = policy.reset(slots.features, slots.mask, text, given)
+    policy.reset(text, observation(given, name, text, slots, image))
     ids = tuple(i for i, m in zip(slots.ids, slots.mask, strict=True) if m)
-    attention = {i: float(a) for i, a, m in zip(slots.ids, attn, slots.mask, strict=True) if m}
+    attention = dict(getattr(policy, "attention", None) or {})
     # a variant without attention (uniform) attends to nothing: no attention accuracy
     attended = (
-        max(attention, key=lambda k: attention[k]) if attention and policy.has_attention else ""
+        max(attention, key=lambda k: attention[k])
+        if attention and getattr(policy, "has_attention", True)
+        else ""
     )
     states = [state.tolist()]
     probe.start(name, env, info)
     steps, done, blown = 0, False, False
     while steps < limit:
-        out = policy.act(given)
-        action = np.clip(out.target, ACTION_LOW, ACTION_HIGH)
+        act = as_action(policy.act(observation(given, name, text, slots)))
+        action = np.clip(act.target, ACTION_LOW, ACTION_HIGH)
         state, _, blown, _, info = env.step(action)
         steps += 1
         states.append(state.tolist())
@@ -205,9 +208,9 @@ def _subtask(
             break
         probe.step(name, env, action, info, steps)
         if observer is not None:
-            observer(name, env, out, slots)
+            observer(name, env, _act_output(policy, act, slots), slots)
         given = state if feed is None else feed[min(steps, len(feed) - 1)]
-        if out.phi >= cfg.phi_done:
+        if act.done:
             done = True
             break
     timed_out = not done and not blown
@@ -215,6 +218,15 @@ def _subtask(
         text, ids, attention, attended, steps, timed_out, states, probe.tools[name]
     )
     return state, outcome, blown, info
+
+
+def _act_output(policy: Policy, act: Action, slots: CandidateSlots) -> ActOutput:
+    """What an observer draws: the module's own output, or one made of a plain Action."""
+    if isinstance(policy, ModulePolicy) and policy.last_output is not None:
+        return policy.last_output
+    return ActOutput(
+        act.target, uniform_attention(slots.mask), 1.0 if act.done else 0.0, act.target[None]
+    )
 
 
 def _hold(
@@ -261,7 +273,7 @@ def _refused(
 
 
 def run_episode(
-    policy: PolicyModule,
+    policy: PolicyModule | Policy,
     scene: Scene,
     perception: Perception,
     *,
@@ -277,7 +289,8 @@ def run_episode(
     judge: Literal["sentence", "scene"] | None = None,
 ) -> EpisodeOutcome:
     """The sequential task: pick sentence, then pour sentence from wherever the pick left
-    the robot and the cup. Never ends on a simulator success signal.
+    the robot and the cup. Never ends on a simulator success signal. `policy` is a
+    PolicyModule or any policy of the protocol (langpolicy.evaluate.protocol).
 
     Sentences not given are the generator's for the seed's own task. Each sentence is first
     grounded (`cfg.grounding`, `ground_episode`); one that fits no object or several ends
@@ -289,6 +302,8 @@ def run_episode(
     simulated ones, and its targets are still executed in the simulator.
     """
     cfg = cfg or RunnerConfig()
+    if isinstance(policy, PolicyModule):
+        policy = ModulePolicy(policy, cfg.phi_done)
     if judge is None:
         judge = "sentence" if (pick_text or pour_text) else "scene"
     if judge not in JUDGES:
