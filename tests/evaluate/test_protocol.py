@@ -200,3 +200,26 @@ def test_the_module_adapter_says_done_at_phi_done_and_keeps_the_episode() -> Non
         adapter.reset("pick up the red cup", obs)
         assert adapter.act(obs).done is done
     assert out.target.shape == (7,)
+
+
+@pytest.mark.parametrize("variant", ["ff-attention", "full-rnn"])
+def test_the_baselines_run_through_the_same_protocol(variant: str) -> None:
+    """A variant without attention, wrapped like ours, attends to nothing (no accuracy)."""
+    import torch
+
+    from langpolicy.policy.config import PolicyConfig
+    from langpolicy.policy.language import WordTable
+    from langpolicy.policy.variants.registry import build_policy
+    from policy.conftest import VOCAB
+
+    torch.manual_seed(0)
+    module = build_policy(
+        PolicyConfig(variant=variant, encoder="trainable"),
+        WordTable.build("trainable", VOCAB, dim=16),
+    )
+    module.normalizer.fit(np.array([[-1.0] * 6 + [0.0], [1.0] * 6 + [1.0]]))
+    cfg = RunnerConfig(max_pick_steps=3, max_pour_steps=3)
+    scene = sample_scene(1_000_003)
+    out = run_episode(module, scene, OraclePerception(np.random.default_rng(0)), cfg=cfg)
+    assert not module.has_attention and out.pick.attended == "" and out.pick.steps <= 3
+    assert set(out.pick.attention) == set(scene.ids)  # reported, uniform, not judged
