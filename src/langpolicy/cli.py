@@ -14,6 +14,7 @@ from langpolicy.cli_ground import add_ground_parsers
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
 from langpolicy.cli_protocol import add_policy_spec_args, policy_spec
+from langpolicy.cli_scale import add_backend_args, add_device_arg, backend_of
 from langpolicy.errors import LangPolicyError
 
 
@@ -101,6 +102,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             force=args.force,
             ask=ask,
             status=_status,
+            device=args.device,
         )
     except (RefusedError, EOFError) as err:
         groundings = getattr(err, "groundings", {})
@@ -145,6 +147,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         grounding=args.grounding,
         policy=policy,
         policy_args=policy_args,
+        backend=backend_of(args),
+        device=args.device,
     )
     print_table(result["metrics"])
     return 0
@@ -174,6 +178,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         allow_test_seeds=args.allow_test_seeds,
         heldout_words=args.heldout_words,
         progress=not args.no_progress,
+        backend=backend_of(args),
         frames=args.frames,
     )
     result = generate(cfg)
@@ -258,6 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="act even on a sentence that fits no object or several (default: say so, exit 3)",
     )
     _perception_args(p)
+    add_device_arg(p)
     p.set_defaults(func=cmd_run)
 
     add_policy_parsers(sub)
@@ -309,6 +315,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="do not skip seeds whose expert demonstration fails",
     )
     add_policy_spec_args(p)
+    add_backend_args(p)
+    add_device_arg(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(
@@ -331,6 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="also record the camera before every command (mp4 per sub-task; about 3x slower)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_backend_args(p)
     p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("dataset", help="inspect or merge datasets")
