@@ -17,6 +17,12 @@ def test_srgb_to_lab_matches_the_textbook_values() -> None:
     assert srgb_to_lab(np.array([0.0, 0.0, 0.0])) == pytest.approx([0.0, 0.0, 0.0], abs=1e-6)
 
 
+def test_srgb_to_lab_converts_a_batch_colour_by_colour() -> None:
+    lab = srgb_to_lab(np.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    assert lab.shape == (3, 3)
+    assert lab[2] == pytest.approx([53.24, 80.09, 67.20], abs=0.1)
+
+
 def test_srgb_to_lab_on_both_segments_of_each_piecewise_curve() -> None:
     # mid grey: sRGB's power segment, CIE's cube root: L* = 116 ((0.555/1.055)^2.4)^(1/3) - 16
     assert srgb_to_lab(np.array([0.5, 0.5, 0.5])) == pytest.approx([53.39, 0.0, 0.0], abs=0.01)
