@@ -15,6 +15,7 @@ from langpolicy.cli_export import add_export_parsers
 from langpolicy.cli_ground import add_ground_parsers
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
+from langpolicy.cli_protocol import add_policy_spec_args, policy_spec
 from langpolicy.cli_scale import add_backend_args, add_device_arg, backend_of
 from langpolicy.errors import LangPolicyError
 from langpolicy.shipped import SHIPPED_POLICY
@@ -128,8 +129,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     check_out_dir(args.out)  # before any work
     tasks = read_tasks(args.tasks, args.heldout_words) if args.tasks else None
+    model, policy, policy_args = policy_spec(args, None if args.policy else _model(args.model))
     result = evaluate_seeds(
-        _model(args.model),
+        model,
         args.seed,
         args.episodes,
         workers=args.workers,
@@ -146,6 +148,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         out=args.out,
         grounding=args.grounding,
         progress=not args.no_progress,
+        policy=policy,
+        policy_args=policy_args,
         backend=backend_of(args),
         device=args.device,
     )
@@ -323,6 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="do not skip seeds whose expert demonstration fails",
     )
+    add_policy_spec_args(p)
     add_backend_args(p)
     add_device_arg(p)
     p.set_defaults(func=cmd_evaluate)
