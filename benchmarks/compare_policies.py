@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from langpolicy.evaluate.metrics import summarize
+from langpolicy.provenance import stamped
 
 KEYS = ("pick", "pour", "seq")
 
@@ -47,7 +48,7 @@ def main() -> None:
         )
         print(f"{name:<10}{cells}{m['n_timeout']:>11}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
+    args.out.write_text(json.dumps(stamped(result), indent=2))
     for name in args.names:
         for k in KEYS:
             print(f"{name}_{k}: {result[name][k]['rate']:.3f}")
