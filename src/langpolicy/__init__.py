@@ -31,6 +31,13 @@ _LAZY: dict[str, str] = {
     "EpisodeOutcome": "langpolicy.evaluate.runner",
     "Grounding": "langpolicy.grounding.resolve",
     "LangPolicyError": "langpolicy.errors",
+    "Policy": "langpolicy.evaluate.protocol",
+    "Action": "langpolicy.evaluate.protocol",
+    "ModulePolicy": "langpolicy.evaluate.protocol",
+    "make_policy": "langpolicy.evaluate.protocol",
+    "PickPourEnv": "langpolicy.data.task_env",
+    "CandidateObservation": "langpolicy.evaluate.candidate_observation",
+    "register_envs": "langpolicy.sim.registration",
 }
 """Public name -> the module that defines it, imported on first use."""
 
@@ -38,9 +45,14 @@ __all__ = [
     "SHIPPED_DETECTOR",
     "SHIPPED_GROUNDER",
     "SHIPPED_POLICY",
+    "Action",
+    "CandidateObservation",
     "EpisodeOutcome",
     "Grounding",
     "LangPolicyError",
+    "ModulePolicy",
+    "PickPourEnv",
+    "Policy",
     "__version__",
     "evaluate",
     "ground",
@@ -49,7 +61,9 @@ __all__ = [
     "load_policy",
     "make_env",
     "make_perception",
+    "make_policy",
     "make_scene",
+    "register_envs",
     "run_episode",
 ]
 
@@ -63,12 +77,16 @@ if TYPE_CHECKING:
         make_scene,
         run_episode,
     )
+    from langpolicy.data.task_env import PickPourEnv
     from langpolicy.errors import LangPolicyError
+    from langpolicy.evaluate.candidate_observation import CandidateObservation
+    from langpolicy.evaluate.protocol import Action, ModulePolicy, Policy, make_policy
     from langpolicy.evaluate.runner import EpisodeOutcome
     from langpolicy.grounding.parser import load_grounder
     from langpolicy.grounding.resolve import Grounding
     from langpolicy.perception.detector import load_detector
     from langpolicy.shipped import SHIPPED_DETECTOR, SHIPPED_GROUNDER, SHIPPED_POLICY
+    from langpolicy.sim.registration import register_envs
 
 
 def __getattr__(name: str) -> object:
