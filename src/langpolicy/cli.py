@@ -12,6 +12,7 @@ from langpolicy.cli_args import positive_int, seed_arg
 from langpolicy.cli_ground import add_ground_parsers
 from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
+from langpolicy.cli_serve import add_serve_parsers
 from langpolicy.errors import LangPolicyError
 
 
@@ -340,6 +341,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_pipeline_parsers(sub)
     add_ground_parsers(sub)
+    add_serve_parsers(sub)
     return parser
 
 

@@ -24,9 +24,10 @@ from langpolicy.evaluate.runner import (
 from langpolicy.evaluate.sentences import ground_texts, perceive
 from langpolicy.grounding.parser import Grounder
 from langpolicy.grounding.resolve import Grounding, Seen, choice_instruction
+from langpolicy.policy.base import PolicyModule
 from langpolicy.policy.checkpoint import extra_info, load_policy
 from langpolicy.sim.env import EnvConfig, TabletopEnv
-from langpolicy.sim.scene import sample_scene
+from langpolicy.sim.scene import Scene, sample_scene
 from langpolicy.sim.seeds import stream
 from langpolicy.viz.plots import plot_attention, plot_trajectories
 from langpolicy.viz.video import EpisodeFilm
@@ -42,14 +43,17 @@ class RunReport:
 
 
 def attention_line(
-    name: str, attention: dict[str, float], committed: bool = False
+    name: str,
+    attention: dict[str, float],
+    committed: bool = False,
+    threshold: float = CLEAR_ATTENTION,
 ) -> tuple[str, str]:
     """The most attended candidate id and the line `run` prints for a sub-task; `committed`:
     the policy acts on that candidate alone (PolicyConfig.commit_attention), which a spread
-    attention's line then says."""
+    attention's line then says. Below `threshold` the attention is called spread."""
     ranked = sorted(attention.items(), key=lambda kv: -kv[1])
     top, p = ranked[0]
-    if p >= CLEAR_ATTENTION:
+    if p >= threshold:
         return top, f"{name}: attended to {top} ({p:.2f})"
     spread = ", ".join(f"{k} ({v:.2f})" for k, v in ranked[:3])
     line = f"{name}: ambiguous or matching no object clearly - attention spread over {spread}"
@@ -89,10 +93,11 @@ def resolve_sentences(
     ask: Ask | None,
     grounder: Grounder | None = None,
     max_questions: int = 5,
+    seen: list[Seen] | None = None,
 ) -> dict[str, Grounding]:
     """Ground the sentences; while one is not resolved and `ask` is given, put its question
-    and ground the answer instead."""
-    seen = perceive(env, perception)
+    and ground the answer instead. `seen`: what perception already reported for `env`."""
+    seen = seen if seen is not None else perceive(env, perception)
     groundings = ground_texts(seen, texts, grounder)
     for _ in range(max_questions):
         bad = [k for k, g in groundings.items() if not g.ok]
@@ -105,6 +110,66 @@ def resolve_sentences(
                 continue  # asked again on the next round
         groundings = ground_texts(seen, texts, grounder)
     return groundings
+
+
+def runner_config(model: str | Path) -> RunnerConfig:
+    """The step limits the policy's checkpoint records (1.5x its longest demonstration)."""
+    extra = extra_info(model)
+    return RunnerConfig(
+        max_pick_steps=int(extra.get("max_pick_steps", 250)),
+        max_pour_steps=int(extra.get("max_pour_steps", 320)),
+    )
+
+
+@dataclass
+class PreparedCommand:
+    """A seed's scene reset, and its sentences grounded against the first camera image with
+    the perception that will run the episode; no physics step yet."""
+
+    policy: PolicyModule
+    cfg: RunnerConfig
+    scene: Scene
+    perception: str
+    percept: Perception
+    env: TabletopEnv
+    texts: dict[str, str]
+    seen: list[Seen]
+    groundings: dict[str, Grounding]
+
+    @property
+    def grounded(self) -> bool:
+        return all(g.ok for g in self.groundings.values())
+
+
+def prepare_command(
+    policy: PolicyModule,
+    cfg: RunnerConfig,
+    pick_text: str,
+    pour_text: str | None,
+    seed: int,
+    *,
+    perception: str = "detector",
+    detector: str | Path | None = None,
+    ask: Ask | None = None,
+    grounder: Grounder | None = None,
+    env: TabletopEnv | None = None,
+) -> PreparedCommand:
+    """Build the seed's scene (in `env` when given) and ground the sentences; `ask` puts a
+    question to a person while one does not resolve. `pour_text` None: the generator's."""
+    if not pick_text.strip():
+        raise InvalidInputError("the pick sentence is empty; say which cup to pick up")
+    scene = sample_scene(seed)
+    percept = make_perception(perception, stream(seed, STREAM_EVAL_ORDER), detector)
+    env = env or TabletopEnv(
+        EnvConfig(max_steps=cfg.max_pick_steps + cfg.max_pour_steps + 100), render_mode=None
+    )
+    env.reset(options={"scene": scene})
+    if pour_text is None:
+        pour_text = generated_texts(scene)[1]
+    texts = {"pick": pick_text, "pour": pour_text}
+    seen = perceive(env, percept)
+    groundings = resolve_sentences(env, percept, texts, ask, grounder, seen=seen)
+    return PreparedCommand(policy, cfg, scene, perception, percept, env, texts, seen, groundings)
 
 
 def run_command(
@@ -131,29 +196,34 @@ def run_command(
     if not pick_text.strip():
         raise InvalidInputError("the pick sentence is empty; say which cup to pick up")
     say("loading the policy and the grounder")
-    policy = load_policy(model)
-    extra = extra_info(model)
-    cfg = RunnerConfig(
-        max_pick_steps=int(extra.get("max_pick_steps", 250)),
-        max_pour_steps=int(extra.get("max_pour_steps", 320)),
-    )
-    scene = sample_scene(seed)
-    percept = make_perception(perception, stream(seed, STREAM_EVAL_ORDER), detector)
-    env = TabletopEnv(
-        EnvConfig(max_steps=cfg.max_pick_steps + cfg.max_pour_steps + 100), render_mode=None
-    )
-    env.reset(options={"scene": scene})
-    if pour_text is None:
-        pour_text = generated_texts(scene)[1]
-    texts = {"pick": pick_text, "pour": pour_text}
-    groundings = resolve_sentences(env, percept, texts, ask)
-    if not all(g.ok for g in groundings.values()) and not force:
-        raise RefusedError(groundings)
+    cmd = prepare_command(
+        load_policy(model), runner_config(model), pick_text, pour_text, seed,
+        perception=perception, detector=detector, ask=ask,
+    )  # fmt: skip
+    if not cmd.grounded and not force:
+        raise RefusedError(cmd.groundings)
     say("running the episode (pick, then pour)")
-    film = EpisodeFilm(dict(texts), stride=2 if video else 10**9)
+    return act_command(cmd, out, video=video, force=force)
+
+
+def act_command(
+    cmd: PreparedCommand,
+    out: str | Path,
+    *,
+    video: bool = True,
+    force: bool = False,
+    threshold: float = CLEAR_ATTENTION,
+    on_frame: Callable[[np.ndarray], None] | None = None,
+) -> RunReport:
+    """Run the episode of a prepared command and write DIR/episode.mp4 (when `video`), the
+    attention and trajectory plots and summary.json. `on_frame` gets each film frame
+    (H, W, 3) uint8 as it is made; `threshold` is the attention below which a line calls
+    it spread (attention_line)."""
+    texts, scene = cmd.texts, cmd.scene
+    film = EpisodeFilm(dict(texts), stride=2 if video else 10**9, on_frame=on_frame)
     outcome = run_episode(
-        policy, scene, percept, pick_text=texts["pick"], pour_text=texts["pour"], cfg=cfg,
-        env=env, observer=film, force=force, judge="sentence",
+        cmd.policy, scene, cmd.percept, pick_text=texts["pick"], pour_text=texts["pour"],
+        cfg=cmd.cfg, env=cmd.env, observer=film, force=force, judge="sentence",
     )  # fmt: skip
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
@@ -165,21 +235,22 @@ def run_command(
     plot_trajectories(film.traces, files["trajectories"])
     lines = []
     attended = {}
+    committed = cmd.policy.config.commit_attention
     for name, sub in (("pick", outcome.pick), ("pour", outcome.pour)):
         if sub is None:
             continue
-        attended[name], line = attention_line(name, sub.attention, policy.config.commit_attention)
+        attended[name], line = attention_line(name, sub.attention, committed, threshold)
         lines.append(line)
     lines.extend(verdict_lines(outcome))
     summary = {
-        "seed": seed,
+        "seed": scene.seed,
         "scene": [o.id for o in scene.objects],
         "pick_text": texts["pick"],
         "pour_text": texts["pour"],
         "grounding": outcome.grounding,
         "judged": {"cup": outcome.cup, "bowl": outcome.bowl, "quantity": outcome.quantity},
         "intended_by_seed": {"cup": scene.task.cup, "bowl": scene.task.bowl},
-        "perception": perception,
+        "perception": cmd.perception,
         "attended": attended,
         "episode": outcome.to_json(),
         "files": files,

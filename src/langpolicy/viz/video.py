@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,9 +30,16 @@ class SubtaskTrace:
 class EpisodeFilm:
     """An Observer for `run_episode`: renders every `stride`-th step with overlays."""
 
-    def __init__(self, texts: dict[str, str], stride: int = 2) -> None:
+    def __init__(
+        self,
+        texts: dict[str, str],
+        stride: int = 2,
+        on_frame: Callable[[np.ndarray], None] | None = None,
+    ) -> None:
+        """`on_frame` gets each frame (H, W, 3) uint8 as it is made (to stream the film)."""
         self.texts = texts
         self.stride = stride
+        self.on_frame = on_frame
         self.frames: list[np.ndarray] = []
         self.traces: dict[str, SubtaskTrace] = {}
         self._ik: IKSolver | None = None
@@ -54,6 +62,8 @@ class EpisodeFilm:
         if self._ik is None:
             self._ik = IKSolver(env.world.model)
         self.frames.append(self._frame(name, env, out, slots))
+        if self.on_frame is not None:
+            self.on_frame(self.frames[-1])
 
     def _frame(
         self, name: str, env: TabletopEnv, out: ActOutput, slots: CandidateSlots
