@@ -60,13 +60,13 @@ class ServeApp:
         try:
             job = SceneJob(check_seed(seed), _perception(perception))
         except LangPolicyError as err:
-            yield {"status": _problem(err)}
+            yield {"seen": _problem(err)}
             return
         for kind, payload in self.pool.run(job):
             if kind == "scene":
-                yield {"scene": payload["image"], "status": _seen_line(job.seed, payload)}
+                yield {"scene": payload["image"], "seen": _seen_line(job.seed, payload)}
             elif kind == "error":
-                yield {"status": _failure(payload)}
+                yield {"seen": _failure(payload)}
 
     # --- a command ----------------------------------------------------------------------
 
@@ -111,7 +111,7 @@ class ServeApp:
         try:
             for kind, payload in self.pool.run(job):
                 if kind == "scene":
-                    yield {"scene": payload["image"]}
+                    yield {"scene": payload["image"], "seen": _seen_line(job.seed, payload)}
                 elif kind == "grounding":
                     result = _grounding_result(payload, job)
                     update = _grounding_update(payload, job)

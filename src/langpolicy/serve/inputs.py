@@ -49,7 +49,7 @@ def check_text(text: object, subtask: str) -> str:
             f"the {what} has {len(text):,} characters; the robot reads at most {MAX_CHARS}: "
             f"say {SUBTASK_WORDS[subtask]}"
         )
-    foreign = sorted({c for c in text if not c.isascii() or not (c.isprintable() or c == " ")})
+    foreign = list(dict.fromkeys(c for c in text if not (c.isascii() and c.isprintable())))
     if foreign:
         shown = " ".join(repr(c) for c in foreign[:8])
         raise InvalidInputError(

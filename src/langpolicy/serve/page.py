@@ -79,6 +79,7 @@ def build_page(app: ServeApp, workers: int) -> gr.Blocks:
                                      format="jpeg", elem_id="scene")  # fmt: skip
                     film = gr.Image(label="film: attention and planned path", interactive=False,
                                     format="jpeg", elem_id="film")  # fmt: skip
+                seen = gr.Markdown(elem_id="seen")
         outcome = gr.Markdown(elem_id="outcome")
         with gr.Row():
             video = gr.Video(label="episode.mp4", interactive=False, elem_id="video")
@@ -91,7 +92,7 @@ def build_page(app: ServeApp, workers: int) -> gr.Blocks:
             "scene": scene, "film": film, "status": status, "pick_q": pick_q, "pour_q": pour_q,
             "outcome": outcome, "video": video, "attention": attention,
             "trajectories": trajectories, "files": files, "history": history,
-            "history_md": history_md, "seed": seed,
+            "history_md": history_md, "seed": seed, "seen": seen,
         }  # fmt: skip
         view = list(comps.values())
         queued = {"concurrency_limit": workers, "concurrency_id": "episode"}

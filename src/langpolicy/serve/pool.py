@@ -14,7 +14,7 @@ import queue
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, Final
 
@@ -40,8 +40,15 @@ class EpisodePool:
     """`workers` processes for `settings`; `run(job)` yields (kind, payload) messages up to
     and including ("end", None)."""
 
-    def __init__(self, settings: WorkerSettings, workers: int) -> None:
+    def __init__(
+        self,
+        settings: WorkerSettings,
+        workers: int,
+        target: Callable[[WorkerSettings, Any, int], None] = worker_main,
+    ) -> None:
+        """`target(settings, conn, parent_pid)` is the worker's main (tests give a light one)."""
         self.settings = settings
+        self._target = target
         self._ctx = mp.get_context("spawn")
         self._idle: queue.Queue[_Worker] = queue.Queue()
         self._all: list[_Worker] = []
@@ -63,7 +70,7 @@ class EpisodePool:
     def _start(self) -> _Worker:
         mine, theirs = self._ctx.Pipe()
         proc = self._ctx.Process(
-            target=worker_main, args=(self.settings, theirs, os.getpid()), daemon=True
+            target=self._target, args=(self.settings, theirs, os.getpid()), daemon=True
         )
         old = signal.getsignal(signal.SIGINT)
         in_main = threading.current_thread() is threading.main_thread()
@@ -98,26 +105,31 @@ class EpisodePool:
             w = self._idle.get(timeout=START_TIMEOUT_S)
         except queue.Empty:
             raise ServeError("no episode worker is free; try again in a minute") from None
-        ended = False
+        state = "running"  # -> "ended" (give the worker back) or "died" (replaced)
         try:
             w.conn.send(job)
             while True:
                 msg = self._receive(w)
                 if msg is None:  # the worker died: replace it, say so on the page
-                    ended = True
+                    state = "died"
                     threading.Thread(target=self._replace, args=(w,), daemon=True).start()
                     yield ("error", "the episode's process died; a new one is starting")
                     yield ("end", None)
                     return
-                yield msg
                 if msg[0] == "end":
-                    ended = True
+                    state = "ended"
+                yield msg
+                if state == "ended":
                     return
+        except (BrokenPipeError, OSError):  # it died before it took the job
+            state = "died"
+            threading.Thread(target=self._replace, args=(w,), daemon=True).start()
+            yield ("error", "the episode's process died; a new one is starting")
+            yield ("end", None)
         finally:
-            if ended:
-                if w.proc.is_alive():
-                    self._idle.put(w)
-            else:  # the page stopped listening mid-episode
+            if state == "ended":
+                self._idle.put(w)
+            elif state == "running":  # the page stopped listening mid-episode
                 threading.Thread(target=self._drain, args=(w,), daemon=True).start()
 
     def _receive(self, w: _Worker) -> tuple[str, Any] | None:
