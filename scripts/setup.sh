@@ -8,7 +8,11 @@ if ! command -v ldconfig >/dev/null || ! ldconfig -p 2>/dev/null | grep -q libEG
     (apt-get update -qq && apt-get install -y -qq libegl1 libgl1 libosmesa6 >/dev/null) || true
   fi
 fi
+if ! command -v chromium >/dev/null && command -v apt-get >/dev/null; then
+  # The web page's browser test (tests/serve) drives Debian's Chromium, headless.
+  (apt-get update -qq && apt-get install -y -qq --no-install-recommends chromium >/dev/null) || true
+fi
 [ -d .venv ] || python3 -m venv .venv
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
-python -m pip install -q -e ".[dev]"
+python -m pip install -q -e ".[dev,serve]"

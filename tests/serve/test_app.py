@@ -107,8 +107,12 @@ def test_the_outcome_lists_the_lines_and_offers_summary_and_film(tmp_path: Path)
     files = {k: str(folder / f) for k, f in
              (("attention", "attention.png"), ("trajectories", "trajectories.png"),
               ("video", "episode.mp4"))}  # fmt: skip
-    lines = ["pick: attended to cup-red (1.00)", "pour: attended to bowl-x (0.99)",
-             "pick succeeded: cup-red held", "pour succeeded: 24/24 particles into bowl-x"]
+    lines = [
+        "pick: attended to cup-red (1.00)",
+        "pour: attended to bowl-x (0.99)",
+        "pick succeeded: cup-red held",
+        "pour succeeded: 24/24 particles into bowl-x",
+    ]
     frame = np.zeros((2, 2, 3), np.uint8)
     script = [
         ("grounding", {"pick": {**OK_POUR, "message": "Picking up the red cup."}, "pour": OK_POUR}),
@@ -136,9 +140,7 @@ def test_a_worker_error_is_shown_and_frees_the_page(tmp_path: Path) -> None:
     app, _ = make_app(tmp_path, [("error", "the episode's process died; a new one is starting")])
     ticket, _ = admit(app)
     updates = list(app.stream(ticket, []))
-    assert updates[0] == {
-        "status": "**Error:** the episode's process died; a new one is starting"
-    }
+    assert updates[0] == {"status": "**Error:** the episode's process died; a new one is starting"}
     assert updates[-1]["history"][0][3].startswith("error: the episode's process died")
     assert admit(app)[0] is not None
 

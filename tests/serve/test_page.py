@@ -132,9 +132,7 @@ class Page:
 
     def assert_only_local(self, url: str) -> None:
         origin = url.rstrip("/")
-        elsewhere = [
-            r for r in self.requests if not r.startswith((origin, "data:", "blob:"))
-        ]
+        elsewhere = [r for r in self.requests if not r.startswith((origin, "data:", "blob:"))]
         assert self.requests and not elsewhere, elsewhere
 
 
@@ -205,9 +203,7 @@ BAD_INPUT = [
 """Seed box, sentence, and the message the page must show; each differs from the last."""
 
 
-def test_bad_input_gets_its_message_and_the_server_keeps_serving(
-    browser: Any, server: str
-) -> None:
+def test_bad_input_gets_its_message_and_the_server_keeps_serving(browser: Any, server: str) -> None:
     page = Page(browser, server)
     for seed, pick, message in BAD_INPUT:
         page.send(pick, seed=seed)

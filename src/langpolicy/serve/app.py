@@ -71,7 +71,13 @@ class ServeApp:
     # --- a command ----------------------------------------------------------------------
 
     def admit(
-        self, session: str, seed: object, pick: object, pour: object, perception: str, threshold: float
+        self,
+        session: str,
+        seed: object,
+        pick: object,
+        pour: object,
+        perception: str,
+        threshold: float,
     ) -> tuple[Ticket | None, str]:
         """The command as a ticket, or None and the message that says what to change."""
         try:

@@ -98,9 +98,7 @@ def build_page(app: ServeApp, workers: int) -> gr.Blocks:
         queued = {"concurrency_limit": workers, "concurrency_id": "episode"}
 
         def apply(update: Update) -> dict[Any, Any]:
-            return {
-                comps[k]: gr.update(**v) if k.endswith("_q") else v for k, v in update.items()
-            }
+            return {comps[k]: gr.update(**v) if k.endswith("_q") else v for k, v in update.items()}
 
         def on_scene(s: float | None, p: str) -> Iterator[dict[Any, Any]]:
             for u in app.scene(s, p):

@@ -8,6 +8,7 @@ and a worker that dies is replaced: the server keeps serving.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import queue
@@ -175,10 +176,8 @@ class EpisodePool:
         with self._lock:
             workers = list(self._all)
         for w in workers:
-            try:
+            with contextlib.suppress(BrokenPipeError, OSError):
                 w.conn.send(None)
-            except (BrokenPipeError, OSError):
-                pass
         for w in workers:
             w.proc.join(timeout=5)
             if w.proc.is_alive():

@@ -1,4 +1,4 @@
-"""Start the page: the workers, the app, gradio's server on a local address."""
+"""Start the page: the workers, the app, gradio's routes served by uvicorn on a local address."""
 
 from __future__ import annotations
 
@@ -37,9 +37,7 @@ def check_port(host: str, port: int) -> None:
             ) from None
 
 
-def serve(
-    host: str, port: int, model: Path, detector: Path | None, workers: int
-) -> None:
+def serve(host: str, port: int, model: Path, detector: Path | None, workers: int) -> None:
     """Serve the page until Ctrl-C; each of `workers` processes runs one episode at a time."""
     from langpolicy.serve.app import ServeApp
     from langpolicy.serve.page import build_page, theme
@@ -53,14 +51,21 @@ def serve(
     pool = EpisodePool(WorkerSettings(str(model), str(detector) if detector else None), workers)
     out_root = Path(tempfile.mkdtemp(prefix="langpolicy-serve-"))
     try:
+        import fastapi
+        import gradio as gr
+        import uvicorn
+
         page = build_page(ServeApp(pool, out_root, np.random.default_rng()), workers)
         page.queue(default_concurrency_limit=workers)
-        print(f"langpolicy serve: http://{host}:{port}  (Ctrl-C stops it)", flush=True)
-        page.launch(
-            server_name=host, server_port=port, share=False, theme=theme(), quiet=True,
-            allowed_paths=[str(out_root)], footer_links=["api", "settings"], ssr_mode=False,
-            pwa=False, mcp_server=False, show_error=True,
+        # mounted and run by uvicorn rather than Blocks.launch: launch probes its own URL
+        # with a 3 s timeout and, on a loaded machine, gives up asking for a share link
+        app = gr.mount_gradio_app(
+            fastapi.FastAPI(), page, path="/", server_name=host, server_port=port,
+            theme=theme(), allowed_paths=[str(out_root)], footer_links=["api", "settings"],
+            ssr_mode=False, pwa=False, mcp_server=False, show_error=True,
         )  # fmt: skip
+        print(f"langpolicy serve: http://{host}:{port}  (Ctrl-C stops it)", flush=True)
+        uvicorn.run(app, host=host, port=port, log_level="warning", timeout_graceful_shutdown=5)
     finally:
         pool.close()
         shutil.rmtree(out_root, ignore_errors=True)

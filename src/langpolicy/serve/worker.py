@@ -68,7 +68,7 @@ class EpisodeJob:
     out: str
 
 
-class Cancelled(Exception):
+class CancelledError(Exception):
     """The page that asked for the episode went away."""
 
 
@@ -87,7 +87,7 @@ class EpisodeWorker:
         import matplotlib
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot  # noqa: F401  (the plots' import, now rather than on a job)
+        import matplotlib.pyplot  # the plots' import, now rather than on the first job
 
         self.settings = settings
         self.policy = load_policy(settings.model)
@@ -126,7 +126,7 @@ class EpisodeWorker:
 
         def on_frame(frame: np.ndarray) -> None:
             if cancelled():
-                raise Cancelled
+                raise CancelledError
             now = time.monotonic()
             if now - last[0] >= FRAME_INTERVAL_S:
                 last[0] = now
@@ -207,7 +207,7 @@ def _serve_job(worker: EpisodeWorker, job: Any, conn: Connection) -> None:
             worker.scene(job, conn.send)
         else:
             worker.episode(job, conn.send, cancelled)
-    except Cancelled:
+    except CancelledError:
         conn.send(("error", "cancelled: the page went away"))
     except LangPolicyError as err:
         conn.send(("error", str(err)))
