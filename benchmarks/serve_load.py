@@ -131,14 +131,21 @@ def run_clients(url: str, seeds: list[int], clients: int, perception: str) -> li
     for s in seeds:
         q.put(s)
     results: list[dict] = []
-    threads = [
-        threading.Thread(target=client_loop, args=(url, q, perception, results))
-        for _ in range(clients)
-    ]
+    crashed: list[BaseException] = []
+
+    def loop() -> None:
+        try:
+            client_loop(url, q, perception, results)
+        except BaseException as err:  # a client that cannot start ends the benchmark
+            crashed.append(err)
+
+    threads = [threading.Thread(target=loop) for _ in range(clients)]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
+    if crashed:
+        raise SystemExit(f"a client failed: {crashed[0]!r}")
     return sorted(results, key=lambda r: r["seed"])
 
 

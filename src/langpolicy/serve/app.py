@@ -190,8 +190,8 @@ def _grounding_update(payload: dict[str, Any], job: EpisodeJob) -> Update:
         "files": None,
     }
     for name in ("pick", "pour"):
-        g = payload.get(name)
-        asked = g is not None and g["status"] != "ok"
+        g = payload.get(name) or {"status": "ok"}
+        asked = g["status"] != "ok"
         update[f"{name}_q"] = {
             "visible": asked,
             "label": g["message"] if asked else "",

@@ -80,7 +80,7 @@ def build_page(app: ServeApp, workers: int) -> gr.Blocks:
                     film = gr.Image(label="film: attention and planned path", interactive=False,
                                     format="jpeg", elem_id="film")  # fmt: skip
                 seen = gr.Markdown(elem_id="seen")
-        outcome = gr.Markdown(elem_id="outcome")
+        outcome = gr.Markdown(label="outcome", elem_id="outcome")
         with gr.Row():
             video = gr.Video(label="episode.mp4", interactive=False, elem_id="video")
             attention = gr.Image(label="attention", type="filepath", interactive=False)
@@ -95,7 +95,7 @@ def build_page(app: ServeApp, workers: int) -> gr.Blocks:
             "history_md": history_md, "seed": seed, "seen": seen,
         }  # fmt: skip
         view = list(comps.values())
-        queued = {"concurrency_limit": workers, "concurrency_id": "episode"}
+        queued: dict[str, Any] = {"concurrency_limit": workers, "concurrency_id": "episode"}
 
         def apply(update: Update) -> dict[Any, Any]:
             return {comps[k]: gr.update(**v) if k.endswith("_q") else v for k, v in update.items()}
@@ -117,7 +117,7 @@ def build_page(app: ServeApp, workers: int) -> gr.Blocks:
 
         def on_run(t: Any, h: list[list[str]]) -> Iterator[dict[Any, Any]]:
             if t is None:  # not admitted: its message is on the page already
-                yield {}
+                yield {status: gr.skip()}
                 return
             for u in app.stream(t, h):
                 yield apply(u)

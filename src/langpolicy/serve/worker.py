@@ -185,9 +185,12 @@ def worker_main(settings: WorkerSettings, conn: Connection, parent: int) -> None
     while True:
         if os.getppid() != parent:
             return
-        if not conn.poll(POLL_S):
-            continue
-        job = conn.recv()
+        try:
+            if not conn.poll(POLL_S):
+                continue
+            job = conn.recv()
+        except (EOFError, OSError):  # the server is gone
+            return
         if job is None:
             return
         if job == "cancel":  # for an episode that had already ended
