@@ -121,9 +121,13 @@ def client_loop(url: str, seeds: queue.Queue[int], perception: str, out: list[di
         except queue.Empty:
             return
         try:
-            out.append(one_episode(client, film, outcome, seed, perception))
+            row = one_episode(client, film, outcome, seed, perception)
         except Exception as err:  # a failed request is a failed episode, not a crash
-            out.append({"seed": seed, "ok": False, "error": f"{type(err).__name__}: {err}"})
+            row = {"seed": seed, "ok": False, "error": f"{type(err).__name__}: {err}"}
+        out.append(row)
+        first, total = row.get("first_frame_s"), row.get("episode_s")
+        print(f"episode {len(out)}: seed {seed} ok {row['ok']} first frame {first} s, "
+              f"episode {total} s", flush=True)  # fmt: skip
 
 
 def run_clients(url: str, seeds: list[int], clients: int, perception: str) -> list[dict]:
