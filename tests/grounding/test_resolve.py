@@ -10,6 +10,8 @@ from langpolicy.errors import InvalidInputError
 from langpolicy.grounding.parser import SlotBelief
 from langpolicy.grounding.resolve import (
     FIT_THRESHOLD,
+    WINNER_FLOOR,
+    WINNER_RATIO,
     Seen,
     choice_instruction,
     fit,
@@ -77,6 +79,33 @@ def test_a_colour_of_no_tabletop_object_is_named_by_the_word_used() -> None:
     g = ground(belief(kind="cup", color="other"), "pick", TWO_CUPS)
     assert g.status == "no_match"
     assert g.message.startswith("I see no purple cup.")
+
+
+def test_a_colour_word_the_parser_never_saw_is_named_by_that_word() -> None:
+    # the colour survey reads "salmon" as the table's red (grounding.colors); asking about
+    # it says the person's word, not "red"
+    b = belief("pour it into the salmon bowl", kind="bowl", color="red")
+    salmon = SlotBelief(b.text, b.probs, {**b.words, "color": "salmon"}, "salmon")
+    g = ground(salmon, "pour", seen("cup-red", "bowl-small-round-pink", "bowl-small-round-green"))
+    assert g.status == "no_match"
+    assert g.message.startswith("I see no salmon bowl. On the table: a small pink round bowl")
+    g = ground(salmon, "pour", seen("cup-red", "bowl-small-round-pink", "bowl-small-round-red"))
+    assert (g.status, g.target) == ("ok", "bowl-small-round-red")
+
+
+def test_a_clear_winner_below_the_threshold_on_both_sides_of_its_edges() -> None:
+    assert (WINNER_FLOOR, WINNER_RATIO) == (0.2, 1 / 3)
+
+    def status(red: float, blue: float) -> tuple[str, str | None]:
+        rest = 1.0 - red - blue
+        g = ground(belief(kind="cup", color={"red": red, "blue": blue, "green": rest}),
+                   "pick", TWO_CUPS)  # fmt: skip
+        return g.status, g.target
+
+    assert status(0.30, 0.09) == ("ok", "cup-red")  # 0.09 <= 0.30 / 3
+    assert status(0.30, 0.11) == ("no_match", None)  # 0.11 > 0.30 / 3
+    assert status(0.20, 0.0) == ("ok", "cup-red")  # at the floor
+    assert status(0.19, 0.0) == ("no_match", None)  # below it
 
 
 def test_two_fitting_cups_are_ambiguous_and_the_question_tells_them_apart() -> None:
