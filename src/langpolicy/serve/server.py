@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import shutil
 import socket
 import sys
 import tempfile
+from collections.abc import AsyncIterator
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 
@@ -50,6 +52,18 @@ def serve(host: str, port: int, model: Path, detector: Path | None, workers: int
     print(f"langpolicy serve: starting {workers} episode worker(s)...", file=sys.stderr)
     pool = EpisodePool(WorkerSettings(str(model), str(detector) if detector else None), workers)
     out_root = Path(tempfile.mkdtemp(prefix="langpolicy-serve-"))
+
+    def clean_up() -> None:
+        pool.close()
+        shutil.rmtree(out_root, ignore_errors=True)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(_: Any) -> AsyncIterator[None]:
+        # uvicorn re-raises SIGTERM and SIGINT once it has shut down, and the process then
+        # ends without running `finally`: the workers and the folder go at its shutdown
+        yield
+        clean_up()
+
     try:
         import fastapi
         import gradio as gr
@@ -60,12 +74,11 @@ def serve(host: str, port: int, model: Path, detector: Path | None, workers: int
         # mounted and run by uvicorn rather than Blocks.launch: launch probes its own URL
         # with a 3 s timeout and, on a loaded machine, gives up asking for a share link
         app = gr.mount_gradio_app(
-            fastapi.FastAPI(), page, path="/", server_name=host, server_port=port,
+            fastapi.FastAPI(lifespan=lifespan), page, path="/", server_name=host, server_port=port,
             theme=theme(), allowed_paths=[str(out_root)], footer_links=["api", "settings"],
             ssr_mode=False, pwa=False, mcp_server=False, show_error=True,
         )  # fmt: skip
         print(f"langpolicy serve: http://{host}:{port}  (Ctrl-C stops it)", flush=True)
         uvicorn.run(app, host=host, port=port, log_level="warning", timeout_graceful_shutdown=5)
     finally:
-        pool.close()
-        shutil.rmtree(out_root, ignore_errors=True)
+        clean_up()
