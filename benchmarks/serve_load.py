@@ -46,6 +46,11 @@ def free_port() -> int:
 
 def tree_rss_mb(pid: int) -> float:
     """Summed resident memory of `pid` and its descendants (/proc), in MB."""
+    return sum(tree_rss(pid).values())
+
+
+def tree_rss(pid: int) -> dict[int, float]:
+    """Resident memory of `pid` and of each of its descendants (/proc), in MB."""
     children: dict[int, list[int]] = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -55,17 +60,17 @@ def tree_rss_mb(pid: int) -> float:
         except OSError:
             continue
         children.setdefault(int(fields[1]), []).append(int(entry.name))
-    total, todo = 0, [pid]
+    rss, todo = {}, [pid]
     while todo:
         p = todo.pop()
         todo.extend(children.get(p, []))
         try:
             for line in Path(f"/proc/{p}/status").read_text().splitlines():
                 if line.startswith("VmRSS:"):
-                    total += int(line.split()[1])
+                    rss[p] = int(line.split()[1]) / 1024
         except OSError:
             pass
-    return total / 1024
+    return rss
 
 
 def start_server(port: int, workers: int, log: Path) -> subprocess.Popen[bytes]:
@@ -92,13 +97,13 @@ def one_episode(client: Any, film: int, outcome: int, seed: int, perception: str
     t0 = time.monotonic()
     job = client.submit(seed, pick, pour, perception, 0.6, api_name="/episode")
     first = None
-    last: Any = None
-    for out in job:
-        if first is None and out[film] is not None:
+    lines = ""
+    for out in job:  # every update the page would get, each frame downloaded
+        if first is None and isinstance(out[film], str) and out[film]:
             first = time.monotonic() - t0
-        last = out
+        if isinstance(out[outcome], str) and out[outcome]:
+            lines = out[outcome]  # the outcome update; later ones carry only the history
     total = time.monotonic() - t0
-    lines = str(last[outcome]) if last is not None and last[outcome] else ""
     return {
         "seed": seed, "pick": pick, "pour": pour, "first_frame_s": first, "episode_s": total,
         "ok": first is not None and "pour " in lines and "pick " in lines,
@@ -173,14 +178,17 @@ def main() -> None:
     proc = start_server(port, args.workers, out.with_suffix(".server.log"))
     try:
         rss_start = tree_rss_mb(proc.pid)
+        per_process = {"start": tree_rss(proc.pid)}
         warm = run_clients(url, [FIRST_SEED - 1 - k for k in range(args.workers)],
                            args.workers, args.perception)  # fmt: skip
         rss_warm = tree_rss_mb(proc.pid)
+        per_process["after_warmup"] = tree_rss(proc.pid)
         t0 = time.monotonic()
         seeds = [FIRST_SEED + k for k in range(args.episodes)]
         results = run_clients(url, seeds, args.clients, args.perception)
         wall = time.monotonic() - t0
         rss_end = tree_rss_mb(proc.pid)
+        per_process["end"] = tree_rss(proc.pid)
     finally:
         proc.terminate()
         proc.wait(timeout=30)
@@ -198,7 +206,10 @@ def main() -> None:
         "rss_growth_since_start_mb": round(rss_end - rss_start, 1),
         "pick_success": sum(r.get("pick_success", False) for r in ok),
         "pour_success": sum(r.get("pour_success", False) for r in ok),
-        "cpu": _cpu(), "loadavg_end": os.getloadavg(), "warmup": warm, "results": results,
+        "rss_per_process_mb": {k: {str(p): round(v, 1) for p, v in d.items()}
+                               for k, d in per_process.items()},
+        "server_pid": proc.pid, "cpu": _cpu(), "loadavg_end": os.getloadavg(),
+        "warmup": warm, "results": results,
     }  # fmt: skip
     out.write_text(json.dumps(summary, indent=2))
     print(f"{'measure':<26}{'p50':>10}{'p95':>10}{'max':>10}")
