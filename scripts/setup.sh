@@ -15,4 +15,4 @@ fi
 [ -d .venv ] || python3 -m venv .venv
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
-python -m pip install -q -e ".[dev,serve]"
+python -m pip install -q -e ".[dev,serve,ray]"

@@ -10,6 +10,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from langpolicy.device import policy_on
 from langpolicy.errors import InvalidInputError, LangPolicyError
 from langpolicy.evaluate.metrics import quantity_matches
 from langpolicy.evaluate.perception import make_perception
@@ -185,20 +186,22 @@ def run_command(
     force: bool = False,
     ask: Ask | None = None,
     status: Callable[[str], None] | None = None,
+    device: str = "cpu",
 ) -> RunReport:
     """Build the seed's scene, ground the sentences, run the policy on them, write film,
     plots and JSON; the outcome is judged against the sentences.
 
     A sentence that fits no object or several raises RefusedError before any physics step,
     unless `ask` resolves it with a person or `force` acts anyway. `perception` "detector"
-    (the shipped one unless `detector` is given) or "oracle"."""
+    (the shipped one unless `detector` is given) or "oracle"; `device` where the policy
+    acts (langpolicy.device)."""
     say = status or (lambda _: None)
     if not pick_text.strip():
         raise InvalidInputError("the pick sentence is empty; say which cup to pick up")
     say("loading the policy and the grounder")
     cmd = prepare_command(
-        load_policy(model), runner_config(model), pick_text, pour_text, seed,
-        perception=perception, detector=detector, ask=ask,
+        policy_on(load_policy(model), device), runner_config(model), pick_text, pour_text,
+        seed, perception=perception, detector=detector, ask=ask,
     )  # fmt: skip
     if not cmd.grounded and not force:
         raise RefusedError(cmd.groundings)
