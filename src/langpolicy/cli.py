@@ -17,6 +17,7 @@ from langpolicy.cli_pipeline import add_pipeline_parsers
 from langpolicy.cli_policy import add_policy_parsers
 from langpolicy.cli_protocol import add_policy_spec_args, policy_spec
 from langpolicy.cli_scale import add_backend_args, add_device_arg, backend_of
+from langpolicy.cli_serve import add_serve_parsers
 from langpolicy.errors import LangPolicyError
 from langpolicy.shipped import SHIPPED_POLICY
 
@@ -375,6 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_pipeline_parsers(sub)
     add_ground_parsers(sub)
+    add_serve_parsers(sub)
     return parser
 
 
