@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from langpolicy.evaluate.runner import generated_texts
+from langpolicy.provenance import stamped
 from langpolicy.sim.scene import sample_scene
 
 FIRST_SEED = 1_000_000
@@ -211,7 +212,7 @@ def main() -> None:
         "server_pid": proc.pid, "cpu": _cpu(), "loadavg_end": os.getloadavg(),
         "warmup": warm, "results": results,
     }  # fmt: skip
-    out.write_text(json.dumps(summary, indent=2))
+    out.write_text(json.dumps(stamped(summary), indent=2))
     print(f"{'measure':<26}{'p50':>10}{'p95':>10}{'max':>10}")
     for name, vals in (("first frame (s)", firsts), ("episode (s)", totals)):
         if vals:
