@@ -183,3 +183,29 @@ def test_ray_evaluate_writes_the_local_metrics_byte_for_byte(
         runs = [json.loads(x) for x in (out / "episodes.jsonl").read_text().splitlines()]
         assert sorted(r["seed"] for r in runs) == [1_000_000 + i for i in range(3)]
     assert metrics["ray"] == metrics["local"]
+
+
+def _no_state() -> None:
+    return None
+
+
+def _sleep_and_log(_: None, item: tuple[str, int]) -> tuple[float, float]:
+    """Sleep 0.5 s; (start, end) wall times, for counting overlapping tasks."""
+    t0 = time.time()
+    time.sleep(0.5)
+    return t0, time.time()
+
+
+def _most_at_once(spans: list[tuple[float, float]]) -> int:
+    return max(sum(s <= t < e for s, e in spans) for t, _ in spans)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_ray_runs_at_most_workers_tasks_at_once(ray_session: Any, workers: int) -> None:
+    # the session has 2 CPUs, so a pool that queued more tasks than `workers` would run 2
+    ray_session.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # no tests/ there
+    job = parallel.Job(_no_state, (), _sleep_and_log, "test worker")
+    with parallel.open_pool(RAY, workers, job) as pool:
+        spans = [span for _, span in pool.map_unordered((i, ("x", i)) for i in range(6))]
+    assert len(spans) == 6
+    assert _most_at_once(spans) == workers

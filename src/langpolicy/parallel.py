@@ -82,6 +82,8 @@ class Pool(Protocol):
 
     @property
     def busy(self) -> int: ...
+    @property
+    def window(self) -> int: ...
     def submit(self, key: Any, item: Any) -> None: ...
     def next_result(self) -> tuple[Any, Any]: ...
     def map_unordered(
@@ -182,8 +184,9 @@ def _ray_task(
 
 
 class RayPool:
-    """Items as Ray tasks, at most `workers` running and as many queued (WorkerPool's
-    window); results in the order they finish."""
+    """Items as Ray tasks, at most `workers` submitted at once; results in the order they
+    finish. Unlike local workers, a submitted Ray task starts as soon as the cluster has a
+    free CPU, so a queue beyond `workers` would run more than `workers` at a time."""
 
     def __init__(self, backend: Backend, workers: int, job: Job) -> None:
         self.ray = connect(backend)
@@ -197,6 +200,10 @@ class RayPool:
     @property
     def busy(self) -> int:
         return len(self._running)
+
+    @property
+    def window(self) -> int:
+        return self.size
 
     def submit(self, key: Any, item: Any) -> None:
         self._running[self._task.remote(*self._call, item)] = key
@@ -225,7 +232,7 @@ class RayPool:
     def map_unordered(
         self, items: Iterable[tuple[Any, Any]], window: int | None = None
     ) -> Iterator[tuple[Any, Any]]:
-        return map_unordered(self, items, window or 2 * self.size)
+        return map_unordered(self, items, window or self.window)
 
     def close(self) -> None:
         """Cancel what is still queued or running (the Ray session stays, for the next pool)."""

@@ -145,6 +145,11 @@ class WorkerPool:
         """Items submitted and not yet returned."""
         return len(self._running)
 
+    @property
+    def window(self) -> int:
+        """Items worth having in flight: two a worker, so none waits for the parent."""
+        return 2 * len(self.procs)
+
     def submit(self, key: Any, item: Any) -> None:
         self._running[key] = None
         self._tasks.put((key, item))
@@ -198,7 +203,7 @@ class WorkerPool:
         self, items: Iterable[tuple[Any, Any]], window: int | None = None
     ) -> Iterator[tuple[Any, Any]]:
         """(key, result) for every (key, item), as they finish, `window` in flight at most."""
-        return map_unordered(self, items, window or 2 * len(self.procs))
+        return map_unordered(self, items, window or self.window)
 
     def close(self, timeout: float = 5.0) -> None:
         """Stop every worker (asking first, then SIGTERM, then SIGKILL) and wait for them."""

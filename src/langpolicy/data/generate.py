@@ -167,7 +167,7 @@ class _Runner:
         if workers > 1 or not backend.is_local:
             job = Job(_worker_init, (heldout_words, frames), _worker_run, "generate worker")
             self.pool = open_pool(backend, workers, job)
-        self.window = 1 if self.pool is None else 2 * workers
+        self.window = 1 if self.pool is None else self.pool.window
 
     def submit(self, seed: int) -> None:
         if self.pool is None:
