@@ -13,23 +13,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import resource
 import time
 from pathlib import Path
 
 from langpolicy.data.export.lerobot import export_lerobot
-from langpolicy.provenance import stamped
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+from langpolicy.provenance import cpu_model, stamped
 
 
 def cpu_seconds() -> float:

@@ -31,7 +31,7 @@ from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, generated_descriptions
 from langpolicy.grounding.parser import load_grounder
 from langpolicy.grounding.resolve import ground, seen_from_slots
 from langpolicy.lang.describe import describe_ambiguous, describe_no_match
-from langpolicy.provenance import stamped
+from langpolicy.provenance import cpu_model, stamped
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene
 from langpolicy.sim.seeds import TEST_SEED_START, stream
@@ -132,7 +132,7 @@ def main() -> None:
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     result = run(args.scenes, args.perception, not args.training_words, args.grounder)
-    result["config"] = {**vars(args), "cpu": _cpu(), "torch_threads": 1,
+    result["config"] = {**vars(args), "cpu": cpu_model(), "torch_threads": 1,
                         "wall_s": round(time.perf_counter() - t0, 1)}  # fmt: skip
     keys = ("no_match_detected", "ambiguous_detected", "false_refusal", "valid_right",
             "quantity_right", "ground_ms")  # fmt: skip
@@ -149,16 +149,6 @@ def main() -> None:
     out.write_text(json.dumps(stamped(result), indent=2))
     for k in keys:
         print(f"{k}: {result[k]:.4f}" if k != "ground_ms" else f"{k}: {result[k]:.2f}")
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown"
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from langpolicy.evaluate.runner import generated_texts
-from langpolicy.provenance import stamped
+from langpolicy.provenance import cpu_model, stamped
 from langpolicy.sim.scene import sample_scene
 
 FIRST_SEED = 1_000_000
@@ -209,7 +209,8 @@ def main() -> None:
         "pour_success": sum(r.get("pour_success", False) for r in ok),
         "rss_per_process_mb": {k: {str(p): round(v, 1) for p, v in d.items()}
                                for k, d in per_process.items()},
-        "server_pid": proc.pid, "cpu": _cpu(), "loadavg_end": os.getloadavg(),
+        "server_pid": proc.pid, "cpu": f"{cpu_model()} x{os.cpu_count()}",
+        "loadavg_end": os.getloadavg(),
         "warmup": warm, "results": results,
     }  # fmt: skip
     out.write_text(json.dumps(stamped(summary), indent=2))
@@ -218,18 +219,11 @@ def main() -> None:
         if vals:
             print(f"{name:<26}{np.median(vals):>10.2f}{p95(vals):>10.2f}{max(vals):>10.2f}")
     print(f"server RSS (MB): start {rss_start:.0f}, after warm-up {rss_warm:.0f}, "
-          f"end {rss_end:.0f}; wall {wall:.0f} s; {_cpu()}")  # fmt: skip
+          f"end {rss_end:.0f}; wall {wall:.0f} s; {cpu_model()} x{os.cpu_count()}")  # fmt: skip
     print(f"episodes_ok: {len(ok)}/{args.episodes}")
     print(f"p95_first_frame_s: {summary['p95_first_frame_s']:.2f}")
     print(f"p95_episode_s: {summary['p95_episode_s']:.2f}")
     print(f"rss_growth_mb: {summary['rss_growth_mb']:.1f}")
-
-
-def _cpu() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return f"{line.split(':', 1)[1].strip()} x{os.cpu_count()}"
-    return "unknown CPU"
 
 
 if __name__ == "__main__":
