@@ -36,6 +36,9 @@ declare -A TESTS=(
   [grounding/*]="tests/grounding"
   [grounding/resolve.py]="tests/grounding/test_resolve.py"
   [grounding/colors.py]="tests/grounding/test_colors.py"
+  [grounding/parser.py]="tests/grounding/test_parser.py"
+  [grounding/train.py]="tests/grounding/test_train.py"
+  [grounding/env.py]="tests/grounding/test_env.py"
 )
 ORDER=(evaluate/metrics.py evaluate/runner.py sim/success.py lang/describe.py lang/tokenize.py
        data/shards.py perception/detection.py policy/primitives.py policy/losses.py grounding/*)
