@@ -14,6 +14,7 @@ import weakref
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
+from langpolicy.constants import TEST_SEED_START
 from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.shipped import SHIPPED_POLICY
 
@@ -37,16 +38,14 @@ def load_policy(path: str | Path | None = None) -> PolicyModule:
 
     >>> policy = load_policy()  # doctest: +SKIP
     """
+    from langpolicy.evaluate.runner import step_limits
     from langpolicy.policy.checkpoint import extra_info
     from langpolicy.policy.checkpoint import load_policy as load
 
     p = Path(path) if path is not None else SHIPPED_POLICY
     policy = load(p)
     extra = extra_info(p)
-    _STEP_LIMITS[policy] = (
-        int(extra.get("max_pick_steps", 250)),
-        int(extra.get("max_pour_steps", 320)),
-    )
+    _STEP_LIMITS[policy] = step_limits(extra)
     return policy
 
 
@@ -163,7 +162,7 @@ def evaluate(
     model: str | Path | None = None,
     *,
     episodes: int = 100,
-    seed: int = 1_000_000,
+    seed: int = TEST_SEED_START,
     out: str | Path | None = None,
     workers: int = 2,
     perception: PerceptionName = "detector",

@@ -1,4 +1,5 @@
-"""Project-wide constants: control rate, image size, DOF layout, object vocabulary."""
+"""Project-wide constants: control rate, episode step limits, image size, DOF layout, object
+vocabulary, seed ranges."""
 
 from __future__ import annotations
 
@@ -14,6 +15,17 @@ N_DOF: Final[int] = 7
 """State and action layout: 6 joint angles (rad) + gripper command g in [0, 1]."""
 GRIPPER_CLOSE_THRESHOLD: Final[float] = 0.5
 """g > 0.5 closes the fingers."""
+
+# --- episode step limits (control steps at CONTROL_HZ) -------------------------
+MAX_PICK_STEPS: Final[int] = 250
+"""The pick sub-task's step limit where a policy's checkpoint records none (a checkpoint
+records 1.5x its training data's longest pick demonstration)."""
+MAX_POUR_STEPS: Final[int] = 320
+"""...and the pour's."""
+PICK_JUDGE_STEPS: Final[int] = 20
+"""Pick success is judged over the 1 s after the pick sub-task ends (the last target held)."""
+POUR_SETTLE_STEPS: Final[int] = 10
+"""After the pour, particles in flight get 0.5 s to land before they are counted."""
 
 # --- camera ------------------------------------------------------------------
 IMAGE_WIDTH: Final[int] = 569

@@ -2,7 +2,7 @@
 observation, from the camera image at the start of each sub-task, as the runner gives them.
 
     env = CandidateObservation(gym.make("langpolicy/PickPour-v0"), perception="detector")
-    obs, info = env.reset(seed=1_000_000)
+    obs, info = env.reset(seed=TEST_SEED_START)     # langpolicy.constants: the first test scene
     obs["candidates"], obs["candidate_mask"]    # (6, 5) float32, (6,) bool
 
 The observation then holds the keys of `langpolicy.evaluate.protocol` (less the image,

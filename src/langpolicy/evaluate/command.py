@@ -23,6 +23,7 @@ from langpolicy.evaluate.runner import (
     RunnerConfig,
     generated_texts,
     run_episode,
+    step_limits,
 )
 from langpolicy.evaluate.sentences import ground_texts, perceive
 from langpolicy.grounding.parser import Grounder
@@ -117,11 +118,8 @@ def resolve_sentences(
 
 def runner_config(model: str | Path) -> RunnerConfig:
     """The step limits the policy's checkpoint records (1.5x its longest demonstration)."""
-    extra = extra_info(model)
-    return RunnerConfig(
-        max_pick_steps=int(extra.get("max_pick_steps", 250)),
-        max_pour_steps=int(extra.get("max_pour_steps", 320)),
-    )
+    max_pick_steps, max_pour_steps = step_limits(extra_info(model))
+    return RunnerConfig(max_pick_steps=max_pick_steps, max_pour_steps=max_pour_steps)
 
 
 @dataclass
@@ -248,13 +246,7 @@ def act_command(
             cfg=cfg, env=cmd.env, observer=observe, force=force, judge="sentence",
         )  # fmt: skip
     d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
-    files = {"attention": str(d / "attention.png"), "trajectories": str(d / "trajectories.png")}
-    if video and film.frames:
-        film.write(d / "episode.mp4")
-        files["video"] = str(d / "episode.mp4")
-    plot_attention(film.traces, files["attention"])
-    plot_trajectories(film.traces, files["trajectories"])
+    files = _write_figures(film, d, video)
     lines = []
     attended = {}
     committed = cmd.policy.config.commit_attention
@@ -264,7 +256,33 @@ def act_command(
         attended[name], line = attention_line(name, sub.attention, committed, threshold)
         lines.append(line)
     lines.extend(verdict_lines(outcome))
-    summary = {
+    summary = _summary(cmd, outcome, attended, files)
+    (d / "summary.json").write_text(json.dumps(summary, indent=2, default=_np))
+    return RunReport(summary, lines)
+
+
+def _write_figures(film: EpisodeFilm, d: Path, video: bool) -> dict[str, str]:
+    """DIR/episode.mp4 (when `video` and there are frames) and the two plots; their paths."""
+    d.mkdir(parents=True, exist_ok=True)
+    files = {"attention": str(d / "attention.png"), "trajectories": str(d / "trajectories.png")}
+    if video and film.frames:
+        film.write(d / "episode.mp4")
+        files["video"] = str(d / "episode.mp4")
+    plot_attention(film.traces, files["attention"])
+    plot_trajectories(film.traces, files["trajectories"])
+    return files
+
+
+def _summary(
+    cmd: PreparedCommand,
+    outcome: EpisodeOutcome,
+    attended: dict[str, str],
+    files: dict[str, str],
+) -> dict[str, Any]:
+    """summary.json: the scene, the sentences, what they were grounded to and judged
+    against, what the policy attended to, the episode and the files written."""
+    texts, scene = cmd.texts, cmd.scene
+    return {
         "seed": scene.seed,
         "scene": [o.id for o in scene.objects],
         "pick_text": texts["pick"],
@@ -277,8 +295,6 @@ def act_command(
         "episode": outcome.to_json(),
         "files": files,
     }
-    (d / "summary.json").write_text(json.dumps(summary, indent=2, default=_np))
-    return RunReport(summary, lines)
 
 
 def verdict_lines(outcome: EpisodeOutcome) -> list[str]:

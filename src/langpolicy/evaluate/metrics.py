@@ -109,15 +109,7 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     dst_values = {
         k: [e[events[k]]["dst_cm"] for e in episodes if e[events[k]] is not None] for k in SUBTASKS
     }
-    pin = [
-        e["particles_in_target"] / (e["particles_total"] - e["particles_in_cup"])
-        for e in episodes
-        if e["particles_total"] is not None and e["particles_total"] > e["particles_in_cup"]
-    ]
-    by_features: dict[str, dict[str, Any]] = {}
-    for name in FEATURE_SET_NAMES:
-        flags = [bool(e["pour_success"]) for e in episodes if e.get("pour_features") == name]
-        by_features[name] = {"rate": _rate_value(flags) if flags else None, "n": len(flags)}
+    pin = _pin_values(episodes)
     qdif = rate([quantity_matches(e["quantity"], e["poured_fraction"]) for e in episodes])
     qdif["thresholds"] = {k: list(v) for k, v in QDIF_THRESHOLDS.items()}
     return {
@@ -138,13 +130,32 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         },
         "pin": {"mean": _mean(pin), "n": len(pin)},
         "qdif": qdif,
-        "by_features": by_features,
+        "by_features": _by_features(episodes),
         "quantity_obeyed": quantity_obeyed(episodes),
         "refused": refused(episodes),
         "n_blowup": sum(e["status"] == "blowup" for e in episodes),
         "n_timeout": sum(e["status"] == "timeout" for e in episodes),
         "success_constants": dict(SUCCESS_CONSTANTS),
     }
+
+
+def _pin_values(episodes: Sequence[dict[str, Any]]) -> list[float]:
+    """PIn per episode that poured anything: the share of what left the cup that landed in
+    the target bowl."""
+    return [
+        e["particles_in_target"] / (e["particles_total"] - e["particles_in_cup"])
+        for e in episodes
+        if e["particles_total"] is not None and e["particles_total"] > e["particles_in_cup"]
+    ]
+
+
+def _by_features(episodes: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Pour success per feature set the pour sentence used (Table 1's last columns)."""
+    by_features: dict[str, dict[str, Any]] = {}
+    for name in FEATURE_SET_NAMES:
+        flags = [bool(e["pour_success"]) for e in episodes if e.get("pour_features") == name]
+        by_features[name] = {"rate": _rate_value(flags) if flags else None, "n": len(flags)}
+    return by_features
 
 
 def refused(episodes: Sequence[dict[str, Any]]) -> dict[str, int]:

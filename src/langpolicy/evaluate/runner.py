@@ -3,16 +3,24 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Final, Literal, Protocol
 
 import numpy as np
 
-from langpolicy.constants import N_DOF
+from langpolicy.constants import (
+    MAX_PICK_STEPS,
+    MAX_POUR_STEPS,
+    N_DOF,
+    PICK_JUDGE_STEPS,
+    POUR_SETTLE_STEPS,
+)
 from langpolicy.data.candidates import CandidateSlots
 from langpolicy.data.record import STREAM_LANGUAGE
 from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.evaluate.events import EpisodeProbe
+from langpolicy.evaluate.outcome import EpisodeOutcome as EpisodeOutcome
+from langpolicy.evaluate.outcome import SubtaskOutcome as SubtaskOutcome
 from langpolicy.evaluate.protocol import Action, ModulePolicy, Policy, as_action, observation
 from langpolicy.lang.describe import Description, describe_pick, describe_pour
 from langpolicy.policy.base import ActOutput, PolicyModule, uniform_attention
@@ -27,10 +35,6 @@ if TYPE_CHECKING:
 
 PHI_DONE: Final[float] = 0.95
 """A sub-task ends when the policy's phase reaches this (or at the step limit)."""
-PICK_JUDGE_STEPS: Final[int] = 20
-"""Pick success is judged over the 1 s after the pick sub-task ends (the last target held)."""
-POUR_SETTLE_STEPS: Final[int] = 10
-"""After the pour, particles in flight get 0.5 s to land before they are counted."""
 STREAM_EVAL_ORDER: Final[int] = 7
 GROUNDING_MODES: Final[tuple[str, ...]] = ("instruction", "check", "off")
 """How an episode uses the grounder (RunnerConfig.grounding)."""
@@ -55,8 +59,8 @@ class RunnerConfig:
     """Step limits come from the policy's training data (1.5x its longest demonstration);
     `lighting` and `push` are the generalization tests' variations."""
 
-    max_pick_steps: int = 250
-    max_pour_steps: int = 320
+    max_pick_steps: int = MAX_PICK_STEPS
+    max_pour_steps: int = MAX_POUR_STEPS
     phi_done: float = PHI_DONE
     lighting: str | None = None
     """EnvConfig.lighting: None (the training lights) or "heldout" (the illumination test)."""
@@ -78,80 +82,6 @@ class RunnerConfig:
             raise unknown("grounding mode", self.grounding, GROUNDING_MODES)
 
 
-@dataclass
-class SubtaskOutcome:
-    text: str
-    candidate_ids: tuple[str, ...]
-    attention: dict[str, float]
-    attended: str
-    steps: int
-    timed_out: bool
-    states: list[list[float]] = field(default_factory=list)
-    """The simulated states, from the sub-task's start: (steps + 1, 7)."""
-    tools: list[list[float]] = field(default_factory=list)
-    """The tool point after each step: (steps, 3)."""
-
-
-@dataclass
-class EpisodeOutcome:
-    """One closed-loop episode, as written to episodes.jsonl."""
-
-    seed: int
-    cup: str
-    bowl: str
-    quantity: str
-    pick: SubtaskOutcome
-    pour: SubtaskOutcome | None
-    pick_success: bool
-    pour_success: bool
-    particles: dict[str, Any]
-    status: str
-    mode: str = "cl"
-    events: dict[str, Any] = field(default_factory=dict)
-    """grasp, pour_event (Event.to_json or None) and push (None or its step and wrench)."""
-    grounding: dict[str, Any] = field(default_factory=dict)
-    """{"pick": Grounding.to_json(), "pour": ...}; empty when grounding was off."""
-
-    @property
-    def seq_success(self) -> bool:
-        return self.pick_success and self.pour_success
-
-    def to_json(self, with_states: bool = False) -> dict[str, Any]:
-        """The nested record plus the flat keys of episodes.jsonl."""
-        d = asdict(self)
-        for key in ("pick", "pour"):
-            if d[key] is not None and not with_states:
-                d[key].pop("states")
-                d[key].pop("tools")
-        events = d.pop("events")
-        grounding = d.get("grounding") or {}
-        p = self.particles
-        total = int(p.get("total", 0))
-        in_bowls = sum(p.get("in_bowl", {}).values())
-        in_target = p.get("in_target")
-        flat = {
-            "pick_text": self.pick.text,
-            "pour_text": self.pour.text if self.pour else None,
-            "pick_attended": self.pick.attended,
-            "pour_attended": self.pour.attended if self.pour else None,
-            "pick_attention": dict(self.pick.attention),
-            "pour_attention": dict(self.pour.attention) if self.pour else {},
-            # the dataset's particle columns; None where the physics blew up
-            "particles_total": total if p else None,
-            "particles_in_cup": p.get("in_cup"),
-            "particles_in_target": in_target,
-            "particles_in_other_bowls": in_bowls - in_target if in_target is not None else None,
-            "particles_elsewhere": p.get("elsewhere"),
-            "poured_fraction": float(p.get("left_cup", 0)) / total if total else None,
-            "grasp": events.get("grasp"),
-            "pour_event": events.get("pour_event"),
-            "push": events.get("push"),
-            "pick_grounding": (grounding.get("pick") or {}).get("status"),
-            "pour_grounding": (grounding.get("pour") or {}).get("status"),
-        }
-        return {**d, **flat}
-
-
 def generated_descriptions(scene: Scene, heldout: bool = False) -> tuple[Description, Description]:
     """The pick and pour descriptions the generator gives this scene (the data's stream)."""
     classes = [o.cls for o in scene.objects]
@@ -167,24 +97,70 @@ def generated_texts(scene: Scene, heldout: bool = False) -> tuple[str, str]:
     return pick.text, pour.text
 
 
+def step_limits(extra: Mapping[str, Any]) -> tuple[int, int]:
+    """The (pick, pour) step limits a checkpoint's extra info records (1.5x its training
+    data's longest demonstrations), the defaults where it records none."""
+    pick = int(extra.get("max_pick_steps", MAX_PICK_STEPS))
+    pour = int(extra.get("max_pour_steps", MAX_POUR_STEPS))
+    return pick, pour
+
+
+@dataclass(frozen=True)
+class SubtaskSpec:
+    """One sub-task of an episode: what the policy is told and for how long."""
+
+    name: str
+    """"pick" or "pour"."""
+    text: str
+    """The sentence the policy reads."""
+    target: str
+    """The object perception is asked about (the seed's or the sentence's target)."""
+    limit: int
+    """The step limit: a sub-task not done by then has timed out."""
+    feed: np.ndarray | None = None
+    """(T, 7): the states the policy is given instead of the simulated ones (GT mode), the
+    last one after T steps."""
+
+
+@dataclass
+class _Episode:
+    """What the sub-tasks of one episode share, and how it ends."""
+
+    env: TabletopEnv
+    policy: Policy
+    perception: Perception
+    probe: EpisodeProbe
+    observer: Observer | None
+    scene: Scene
+    mode: str
+    groundings: Mapping[str, Grounding]
+
+    def ended(
+        self,
+        pick: SubtaskOutcome,
+        pour: SubtaskOutcome | None,
+        pick_ok: bool,
+        pour_ok: bool,
+        particles: dict[str, Any],
+        status: str,
+    ) -> EpisodeOutcome:
+        task = self.scene.task
+        return EpisodeOutcome(
+            self.scene.seed, task.cup, task.bowl, task.quantity, pick, pour, pick_ok, pour_ok,
+            particles, status, self.mode, self.probe.to_json(),
+            {k: g.to_json() for k, g in self.groundings.items()},
+        )  # fmt: skip
+
+
 def _subtask(
-    env: TabletopEnv,
-    policy: Policy,
-    perception: Perception,
-    state: np.ndarray,
-    info: dict[str, Any],
-    text: str,
-    target: str,
-    limit: int,
-    cfg: RunnerConfig,
-    name: str,
-    observer: Observer | None,
-    probe: EpisodeProbe,
-    feed: np.ndarray | None,
+    ep: _Episode, spec: SubtaskSpec, state: np.ndarray, info: dict[str, Any]
 ) -> tuple[np.ndarray, SubtaskOutcome, bool, dict[str, Any]]:
     """One sub-task until the policy says done (or the step limit); returns (state, outcome,
-    blown up, info). `feed` (T, 7): the states the policy is given instead of the simulated
-    ones (GT mode), the last one after T steps."""
+    blown up, info)."""
+    env, policy, perception, observer, probe = (
+        ep.env, ep.policy, ep.perception, ep.observer, ep.probe
+    )  # fmt: skip
+    name, text, target, limit, feed = spec.name, spec.text, spec.target, spec.limit, spec.feed
     image = env.render()
     slots = perception.candidates(env, image, target)
     given = state if feed is None else feed[0]
@@ -250,6 +226,20 @@ def _hold(
     return state, info, False
 
 
+def _ground(
+    env: TabletopEnv,
+    scene: Scene,
+    perception: Perception,
+    texts: Mapping[str, str],
+    grounder: Grounder | None,
+) -> dict[str, Grounding]:
+    """Each sentence grounded against the scene's first camera image."""
+    from langpolicy.evaluate.sentences import ground_episode
+
+    env.reset(options={"scene": scene})
+    return ground_episode(env, perception, texts, grounder)
+
+
 def _judged_task(scene: Scene, groundings: Mapping[str, Grounding]) -> Scene:
     """The scene with the task its sentences name: each grounded target that is a scene
     object replaces the seed's, and the pour's quantity the seed's."""
@@ -302,6 +292,8 @@ def run_episode(
     task is known). `gt_states` ({"pick": (T, 7), "pour": (T', 7)}, a demonstration's
     recorded states) runs GT mode: the policy is given those states instead of the
     simulated ones, and its targets are still executed in the simulator.
+
+    (Over a screen for its keywords and this text; the work is in `_ground` and `_play`.)
     """
     cfg = cfg or RunnerConfig()
     if isinstance(policy, PolicyModule):
@@ -324,58 +316,53 @@ def run_episode(
     groundings: dict[str, Grounding] = {}
     reads = dict(texts)
     if cfg.grounding != "off":
-        env.reset(options={"scene": scene})
-        from langpolicy.evaluate.sentences import ground_episode
-
-        groundings = ground_episode(env, perception, texts, grounder)
+        groundings = _ground(env, scene, perception, texts, grounder)
         if not all(g.ok for g in groundings.values()) and not force:
             return _refused(scene, texts, groundings, mode)
         if judge == "sentence":
             scene = _judged_task(scene, groundings)
         if cfg.grounding == "instruction":
             reads = {k: g.instruction or texts[k] for k, g in groundings.items()}
-    task = scene.task
-    probe = EpisodeProbe(task.cup, task.bowl, cfg.push)
+    probe = EpisodeProbe(scene.task.cup, scene.task.bowl, cfg.push)
+    ep = _Episode(env, policy, perception, probe, observer, scene, mode, groundings)
+    return _play(ep, cfg, texts, reads, feeds)
 
-    def ended(
-        pick: SubtaskOutcome,
-        pour: SubtaskOutcome | None,
-        pick_ok: bool,
-        pour_ok: bool,
-        particles: dict[str, Any],
-        status: str,
-    ) -> EpisodeOutcome:
-        return EpisodeOutcome(
-            scene.seed, task.cup, task.bowl, task.quantity, pick, pour, pick_ok, pour_ok,
-            particles, status, mode, probe.to_json(),
-            {k: g.to_json() for k, g in groundings.items()},
-        )  # fmt: skip
 
-    state, info = env.reset(options={"scene": scene})
-    state, pick, blown, info = _subtask(
-        env, policy, perception, state, info, reads["pick"], task.cup, cfg.max_pick_steps, cfg,
-        "pick", observer, probe, None if feeds is None else feeds["pick"],
-    )  # fmt: skip
+def _play(
+    ep: _Episode,
+    cfg: RunnerConfig,
+    texts: Mapping[str, str],
+    reads: Mapping[str, str],
+    feeds: Mapping[str, np.ndarray] | None,
+) -> EpisodeOutcome:
+    """The pick, the second it is judged over, the pour and the settling; `reads` are the
+    sentences the policy reads, `texts` the ones recorded."""
+    env, task = ep.env, ep.scene.task
+    state, info = env.reset(options={"scene": ep.scene})
+    spec = SubtaskSpec("pick", reads["pick"], task.cup, cfg.max_pick_steps, _feed(feeds, "pick"))
+    state, pick, blown, info = _subtask(ep, spec, state, info)
     pick.text = texts["pick"]
     if blown:
-        return ended(pick, None, False, False, {}, "blowup")
+        return ep.ended(pick, None, False, False, {}, "blowup")
     state, info, blown = _hold(env, state, PICK_JUDGE_STEPS)  # judged over the next second
     if blown:
-        return ended(pick, None, False, False, {}, "blowup")
+        return ep.ended(pick, None, False, False, {}, "blowup")
     # a time-out is a failure whatever the physics says (the issue's rule): the policy did not
     # finish the sub-task it was given
     pick_success = bool(info["pick_success"]) and not pick.timed_out
-    state, pour, blown, info = _subtask(
-        env, policy, perception, state, info, reads["pour"], task.bowl, cfg.max_pour_steps, cfg,
-        "pour", observer, probe, None if feeds is None else feeds["pour"],
-    )  # fmt: skip
+    spec = SubtaskSpec("pour", reads["pour"], task.bowl, cfg.max_pour_steps, _feed(feeds, "pour"))
+    state, pour, blown, info = _subtask(ep, spec, state, info)
     pour.text = texts["pour"]
     if not blown:
-        state, info, blown = _hold(env, state, POUR_SETTLE_STEPS, probe, "pour")
+        state, info, blown = _hold(env, state, POUR_SETTLE_STEPS, ep.probe, "pour")
     status = "blowup" if blown else ("timeout" if pick.timed_out or pour.timed_out else "ok")
     particles = info.get("particles", {}) if not blown else {}
     pour_success = bool(info.get("pour_success", False)) and not blown and not pour.timed_out
-    return ended(pick, pour, pick_success, pour_success, particles, status)
+    return ep.ended(pick, pour, pick_success, pour_success, particles, status)
+
+
+def _feed(feeds: Mapping[str, np.ndarray] | None, name: str) -> np.ndarray | None:
+    return None if feeds is None else feeds[name]
 
 
 def _feeds(gt_states: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray] | None:

@@ -20,16 +20,23 @@ from typing import Final
 
 from gymnasium.envs.registration import register, registry
 
+from langpolicy.constants import (
+    MAX_PICK_STEPS,
+    MAX_POUR_STEPS,
+    PICK_JUDGE_STEPS,
+    POUR_SETTLE_STEPS,
+)
+
 NAMESPACE: Final[str] = "langpolicy"
 PICK_POUR_ID: Final[str] = "langpolicy/PickPour-v0"
 PICK_ID: Final[str] = "langpolicy/Pick-v0"
 ENTRY_POINT: Final[str] = "langpolicy.data.task_env:PickPourEnv"
-PICK_MAX_STEPS: Final[int] = 270
-"""Control steps (20 Hz) before a Pick-v0 episode is truncated: the evaluation's pick limit
-(250) plus the 1 s the cup must be held to count."""
-PICK_POUR_MAX_STEPS: Final[int] = 600
-"""...and a PickPour-v0 episode: the evaluation's pick and pour limits (250 + 320) plus the
-1 s hold and the 0.5 s the particles get to land."""
+PICK_MAX_STEPS: Final[int] = MAX_PICK_STEPS + PICK_JUDGE_STEPS
+"""Control steps (20 Hz) before a Pick-v0 episode is truncated (270): the evaluation's pick
+limit plus the 1 s the cup must be held to count."""
+PICK_POUR_MAX_STEPS: Final[int] = PICK_MAX_STEPS + MAX_POUR_STEPS + POUR_SETTLE_STEPS
+"""...and a PickPour-v0 episode (600): the evaluation's pick and pour limits plus the 1 s hold
+and the 0.5 s the particles get to land."""
 MAX_STEPS: Final[dict[str, int]] = {"pickpour": PICK_POUR_MAX_STEPS, "pick": PICK_MAX_STEPS}
 """Per task of PickPourEnv, its step limit."""
 ENV_IDS: Final[dict[str, str]] = {PICK_POUR_ID: "pickpour", PICK_ID: "pick"}

@@ -1,0 +1,357 @@
+"""The runner's rules (evaluate/runner.py), decided with fakes (tests/evaluate/fakes.py) in
+milliseconds: a sub-task ends on the step the policy says done or at its step limit (a
+time-out fails whatever the physics says), the pick is judged 20 steps after it ends and the
+pour 10 steps after, a blow-up ends the episode, a sentence that fits no object is refused
+before any step (a failure), and success is judged against the objects the sentences name.
+Expected step counts are hand-added from the rule (pick + 20 + pour + 10)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+import langpolicy.evaluate.runner as runner
+from evaluate.fakes import FakeEnv, FakeGrounder, FakePerception, FakePolicy, belief
+from langpolicy.errors import InvalidInputError
+from langpolicy.evaluate.runner import RunnerConfig, generated_texts, run_episode, step_limits
+from langpolicy.sim.env import ACTION_HIGH
+from langpolicy.sim.scene import Scene, sample_scene
+
+SEED = 1_000_006  # cup-red, cup-blue, bowl-small-square-yellow; task: cup-red, yellow, "some"
+PICK_TEXT, POUR_TEXT = "fetch the azure mug", "tip every bit into the lemon basin"  # user words
+GROUNDER = FakeGrounder(
+    {
+        PICK_TEXT: belief(PICK_TEXT, kind="cup", color="blue"),
+        POUR_TEXT: belief(POUR_TEXT, kind="bowl", color="yellow", quantity="all"),
+        "grab the green cup": belief("grab the green cup", kind="cup", color="green"),
+        "grab the cup": belief("grab the cup", kind="cup"),
+        "grab the red cup": belief("grab the red cup", kind="cup", color="red"),
+    }
+)
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    s = sample_scene(SEED)
+    assert s.ids == ("cup-red", "cup-blue", "bowl-small-square-yellow")
+    assert (s.task.cup, s.task.bowl, s.task.quantity) == (
+        "cup-red",
+        "bowl-small-square-yellow",
+        "some",
+    )
+    return s
+
+
+def _run(
+    scene: Scene,
+    policy: FakePolicy,
+    env: FakeEnv,
+    pick: int = 8,
+    pour: int = 8,
+    grounding: str = "off",
+    **kw: Any,
+) -> runner.EpisodeOutcome:
+    cfg = RunnerConfig(max_pick_steps=pick, max_pour_steps=pour, grounding=grounding)  # type: ignore[arg-type]
+    kw.setdefault("grounder", GROUNDER)
+    return run_episode(policy, scene, FakePerception(), cfg=cfg, env=env, **kw)  # type: ignore[arg-type]
+
+
+def test_each_subtask_ends_on_the_step_the_policy_says_done(scene: Scene) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)
+    policy = FakePolicy({"pick": 5, "pour": 3})
+    out = _run(scene, policy, env)
+    assert (out.pick.steps, out.pour.steps if out.pour else None) == (5, 3)
+    assert not out.pick.timed_out and out.pour is not None and not out.pour.timed_out
+    assert out.status == "ok" and out.pick_success and out.pour_success and out.seq_success
+    assert env.steps == 5 + 20 + 3 + 10 and len(policy.acts) == 8
+    assert [s for s, _ in policy.resets] == list(generated_texts(scene))  # the seed's own
+    assert len(out.pick.states) == 6 and len(out.pick.tools) == 5 and out.mode == "cl"
+
+
+@pytest.mark.parametrize(
+    ("done_at", "steps", "timed_out"), [(7, 7, False), (8, 8, False), (9, 8, True), (None, 8, True)]
+)
+def test_the_pick_step_limit_on_both_sides(
+    scene: Scene, done_at: int | None, steps: int, timed_out: bool
+) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)  # the physics says success throughout
+    out = _run(scene, FakePolicy({"pick": done_at, "pour": 2}), env, pick=8)
+    assert out.pick.steps == steps and out.pick.timed_out is timed_out
+    assert out.pick_success is not timed_out  # a time-out fails whatever the physics says
+    assert out.pour_success and out.seq_success is not timed_out
+    assert out.status == ("timeout" if timed_out else "ok")
+    assert env.steps == steps + 20 + 2 + 10
+
+
+@pytest.mark.parametrize(("done_at", "steps", "timed_out"), [(6, 6, False), (7, 6, True)])
+def test_the_pour_step_limit_on_both_sides(
+    scene: Scene, done_at: int, steps: int, timed_out: bool
+) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)
+    out = _run(scene, FakePolicy({"pick": 2, "pour": done_at}), env, pour=6)
+    assert out.pour is not None and out.pour.steps == steps and out.pour.timed_out is timed_out
+    assert out.pick_success and out.pour_success is not timed_out
+    assert out.status == ("timeout" if timed_out else "ok")
+
+
+@pytest.mark.parametrize(("pick_from", "ok"), [(24, True), (25, True), (26, False)])
+def test_the_pick_is_judged_after_the_second_that_follows_it(
+    scene: Scene, pick_from: int, ok: bool
+) -> None:
+    """Pick done at step 5: the hold ends at env step 25, where the flag is read."""
+    out = _run(scene, FakePolicy({"pick": 5, "pour": 3}), FakeEnv(pick_from=pick_from))
+    assert out.pick_success is ok
+
+
+@pytest.mark.parametrize(("pour_from", "ok"), [(38, True), (39, False)])
+def test_the_pour_is_judged_after_half_a_second_of_settling(
+    scene: Scene, pour_from: int, ok: bool
+) -> None:
+    """Pour done at env step 5 + 20 + 3 = 28; the particles settle until step 38."""
+    env = FakeEnv(pick_from=1, pour_from=pour_from)
+    out = _run(scene, FakePolicy({"pick": 5, "pour": 3}), env)
+    assert out.pour_success is ok and env.steps == 38
+
+
+def test_the_held_target_is_the_state_the_subtask_ended_in_clipped(scene: Scene) -> None:
+    far = np.full(7, 10.0)  # beyond every joint limit and the gripper's 1.0
+    env = FakeEnv()
+    _run(scene, FakePolicy({"pick": 2, "pour": 2}, target=far), env)
+    np.testing.assert_array_equal(env.actions[0], ACTION_HIGH)
+    for a in env.actions:  # the sub-tasks' targets and the held ones alike
+        np.testing.assert_array_equal(a, ACTION_HIGH)
+
+
+@pytest.mark.parametrize(
+    ("blow_at", "pick_steps", "pour_steps"),
+    [(3, 3, None), (5, 5, None), (5 + 20, 5, None), (5 + 20 + 2, 5, 2), (5 + 20 + 3 + 10, 5, 3)],
+)
+def test_a_blow_up_ends_the_episode_as_a_failure(
+    scene: Scene, blow_at: int, pick_steps: int, pour_steps: int | None
+) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1, blow_at=blow_at)
+    out = _run(scene, FakePolicy({"pick": 5, "pour": 3}), env)
+    assert out.status == "blowup" and env.steps == blow_at
+    assert out.pick.steps == pick_steps and not out.pour_success and not out.seq_success
+    assert (out.pour.steps if out.pour else None) == pour_steps
+    assert out.particles == {}
+    assert out.pick.timed_out is False  # a blown-up sub-task did not time out
+    if pour_steps is None:
+        assert not out.pick_success and out.pour is None
+
+
+def test_the_particles_are_read_after_settling(scene: Scene) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)
+    out = _run(scene, FakePolicy({"pick": 2, "pour": 2}), env)
+    assert out.particles == env.particles
+    record = out.to_json()
+    assert record["poured_fraction"] == 20 / 24 and record["particles_in_cup"] == 4
+
+
+def test_a_sentence_that_fits_no_object_is_refused_before_any_step(scene: Scene) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(
+        scene, policy, env, grounding="instruction", pick_text="grab the green cup",
+        pour_text=POUR_TEXT,
+    )  # fmt: skip
+    assert out.status == "refused" and env.steps == 0 and policy.resets == []
+    assert not out.pick_success and not out.pour_success and not out.seq_success
+    assert out.pick.text == "grab the green cup" and out.pour is not None
+    assert out.grounding["pick"]["status"] == "no_match" and out.grounding["pour"]["status"] == "ok"
+    assert out.to_json()["pick_grounding"] == "no_match"
+    assert (out.cup, out.bowl, out.quantity) == (
+        scene.task.cup,
+        scene.task.bowl,
+        scene.task.quantity,
+    )
+
+
+def test_an_ambiguous_sentence_is_refused_too_and_force_runs_it(scene: Scene) -> None:
+    texts = {"pick_text": "grab the cup", "pour_text": POUR_TEXT}
+    for grounding in ("instruction", "check"):
+        out = _run(
+            scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding=grounding, **texts
+        )
+        assert out.status == "refused" and out.grounding["pick"]["status"] == "ambiguous"
+    env = FakeEnv(pick_from=1, pour_from=1)
+    forced = _run(scene, FakePolicy({"pick": 1, "pour": 1}), env, grounding="instruction",
+                  force=True, **texts)  # fmt: skip
+    assert forced.status == "ok" and env.steps == 1 + 20 + 1 + 10
+    assert forced.grounding["pick"]["status"] == "ambiguous"
+
+
+def test_with_grounding_off_no_sentence_is_grounded(scene: Scene) -> None:
+    texts = {"pick_text": "grab the green cup", "pour_text": POUR_TEXT}
+    policy, nothing = FakePolicy({"pick": 1, "pour": 1}), FakeGrounder({})  # reads no sentence
+    out = _run(scene, policy, FakeEnv(), grounding="off", grounder=nothing, **texts)
+    assert out.status == "ok" and out.grounding == {} and out.cup == scene.task.cup
+
+
+def test_success_is_judged_against_the_objects_the_sentences_name(scene: Scene) -> None:
+    perception = FakePerception()
+    cfg = RunnerConfig(max_pick_steps=4, max_pour_steps=4)
+    out = run_episode(
+        FakePolicy({"pick": 2, "pour": 2}), scene, perception, pick_text=PICK_TEXT,  # type: ignore[arg-type]
+        pour_text=POUR_TEXT, cfg=cfg, env=FakeEnv(), grounder=GROUNDER,  # type: ignore[arg-type]
+    )  # fmt: skip
+    assert (out.cup, out.bowl, out.quantity) == ("cup-blue", "bowl-small-square-yellow", "all")
+    # perception is asked about the sentence's objects: "" while grounding, then the targets
+    assert perception.targets == ["", "cup-blue", "bowl-small-square-yellow"]
+    scene_judged = run_episode(
+        FakePolicy({"pick": 2, "pour": 2}), scene, FakePerception(), pick_text=PICK_TEXT,  # type: ignore[arg-type]
+        pour_text=POUR_TEXT, cfg=cfg, env=FakeEnv(), grounder=GROUNDER, judge="scene",  # type: ignore[arg-type]
+    )  # fmt: skip
+    assert (scene_judged.cup, scene_judged.quantity) == ("cup-red", "some")
+
+
+def test_without_sentences_the_judge_is_the_scene(scene: Scene) -> None:
+    texts = generated_texts(scene)
+    grounder = FakeGrounder(
+        {texts[0]: belief(texts[0], kind="cup", color="blue"),  # misread on purpose
+         texts[1]: belief(texts[1], kind="bowl", quantity="all")}
+    )  # fmt: skip
+    out = _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding="check",
+               grounder=grounder)  # fmt: skip
+    assert out.status == "ok" and (out.cup, out.quantity) == ("cup-red", "some")
+
+
+def test_a_judge_that_does_not_exist_is_refused(scene: Scene) -> None:
+    with pytest.raises(InvalidInputError, match="judge"):
+        _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), judge="teacher")
+
+
+@pytest.mark.parametrize("grounding", ["instruction", "check"])
+def test_the_policy_reads_the_grounded_instruction_or_the_users_words(
+    scene: Scene, grounding: str
+) -> None:
+    from langpolicy.evaluate.sentences import perceive
+    from langpolicy.grounding.resolve import ground
+
+    env = FakeEnv()
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, env, grounding=grounding, pick_text=PICK_TEXT, pour_text=POUR_TEXT)
+    env.reset(options={"scene": scene})
+    seen = perceive(env, FakePerception())  # type: ignore[arg-type]
+    want = {k: ground(GROUNDER.table[t], k, seen).instruction for k, t in
+            (("pick", PICK_TEXT), ("pour", POUR_TEXT))}  # fmt: skip
+    assert want["pick"] and want["pick"] != PICK_TEXT
+    read = [text for text, _ in policy.resets]
+    assert read == (
+        [want["pick"], want["pour"]] if grounding == "instruction" else [PICK_TEXT, POUR_TEXT]
+    )
+    assert [obs["instruction"] for obs in policy.acts] == read
+    assert (out.pick.text, out.pour.text if out.pour else None) == (PICK_TEXT, POUR_TEXT)
+
+
+def test_the_attended_object_is_the_one_with_the_most_attention(scene: Scene) -> None:
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, FakeEnv())
+    assert out.pick.attended == "cup-blue"  # 0.7 on the second candidate
+    assert out.pick.candidate_ids == scene.ids and out.pick.attention == policy.attention
+    policy.has_attention = False  # a variant without attention attends to nothing
+    assert _run(scene, policy, FakeEnv()).pick.attended == ""
+
+
+def test_the_policy_is_given_the_observation_of_its_subtask(scene: Scene) -> None:
+    policy = FakePolicy({"pick": 2, "pour": 2})
+    _run(scene, policy, FakeEnv())
+    (_, pick_obs), (_, pour_obs) = policy.resets
+    assert pick_obs["subtask"] == 0 and pour_obs["subtask"] == 1 and "image" in pick_obs
+    np.testing.assert_array_equal(pick_obs["state"], np.full(7, 0.25))  # the reset state
+    np.testing.assert_array_equal(policy.acts[1]["state"], np.full(7, 0.26))  # after a step
+    np.testing.assert_array_equal(pour_obs["state"], np.full(7, 0.27))  # the held state
+    assert "image" not in policy.acts[0]
+
+
+def test_gt_mode_gives_the_recorded_states_then_the_last_one(scene: Scene) -> None:
+    feeds = {"pick": np.array([[0.1] * 7, [0.2] * 7]), "pour": np.array([[0.5] * 7])}
+    policy = FakePolicy({"pick": None, "pour": None})
+    out = _run(scene, policy, FakeEnv(), pick=4, pour=2, gt_states=feeds)
+    given = [float(obs["state"][0]) for obs in policy.acts]
+    assert given == [0.1, 0.2, 0.2, 0.2, 0.5, 0.5] and out.mode == "gt"
+    assert [float(obs["state"][0]) for _, obs in policy.resets] == [0.1, 0.5]
+
+
+@pytest.mark.parametrize(
+    ("states", "match"),
+    [
+        ({"pick": np.zeros((2, 7))}, "'pour'"),
+        ({"pick": np.zeros((2, 6)), "pour": np.zeros((2, 7))}, r"\(T >= 1, 7\)"),
+        ({"pick": np.zeros((0, 7)), "pour": np.zeros((2, 7))}, r"\(T >= 1, 7\)"),
+        ({"pick": np.zeros(7), "pour": np.zeros((2, 7))}, r"\(T >= 1, 7\)"),
+        ({"pick": np.zeros((1, 7)), "pour": np.zeros((1, 7, 1))}, r"gt_states\['pour'\]"),
+    ],
+)
+def test_recorded_states_of_the_wrong_shape_are_refused(
+    scene: Scene, states: dict[str, np.ndarray], match: str
+) -> None:
+    with pytest.raises(InvalidInputError, match=match):
+        _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), gt_states=states)
+
+
+def test_one_recorded_state_per_subtask_is_enough(scene: Scene) -> None:
+    feeds = {"pick": np.zeros((1, 7)), "pour": np.zeros((1, 7))}
+    assert _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), gt_states=feeds).mode == "gt"
+
+
+def test_the_observer_sees_every_control_step_but_not_the_held_ones(scene: Scene) -> None:
+    seen: list[tuple[str, float, int]] = []
+
+    def observer(name: str, env: Any, out: Any, slots: Any) -> None:
+        seen.append((name, float(out.phi), len(slots.ids)))
+
+    _run(scene, FakePolicy({"pick": 2, "pour": 3}), FakeEnv(), observer=observer)
+    assert seen == [("pick", 0.0, 6), ("pick", 1.0, 6)] + [("pour", 0.0, 6)] * 2 + [
+        ("pour", 1.0, 6)
+    ]
+
+
+def test_a_given_sentence_replaces_only_its_own(scene: Scene) -> None:
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, FakeEnv(), pick_text="grab the red cup")
+    assert out.pick.text == "grab the red cup" and out.pour is not None
+    assert out.pour.text == generated_texts(scene)[1]
+    out = _run(scene, policy, FakeEnv(), pour_text=POUR_TEXT)
+    assert out.pick.text == generated_texts(scene)[0]
+
+
+def test_without_an_env_one_is_made_with_room_for_both_limits(
+    scene: Scene, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    made: list[Any] = []
+
+    def make(config: Any, render_mode: Any = None) -> FakeEnv:
+        made.append((config, render_mode))
+        return FakeEnv()
+
+    monkeypatch.setattr(runner, "TabletopEnv", make)
+    cfg = RunnerConfig(max_pick_steps=7, max_pour_steps=9, grounding="off", lighting="heldout")
+    run_episode(FakePolicy({"pick": 1, "pour": 1}), scene, FakePerception(), cfg=cfg)  # type: ignore[arg-type]
+    ((config, render_mode),) = made
+    assert (config.max_steps, config.lighting, render_mode) == (7 + 9 + 100, "heldout", None)
+
+
+@pytest.mark.parametrize(("pick", "pour"), [(0, 1), (1, 0), (-1, 5)])
+def test_step_limits_below_one_are_refused(pick: int, pour: int) -> None:
+    with pytest.raises(InvalidInputError, match="step limits must be >= 1"):
+        RunnerConfig(max_pick_steps=pick, max_pour_steps=pour)
+
+
+def test_the_smallest_step_limits_and_the_defaults() -> None:
+    cfg = RunnerConfig(max_pick_steps=1, max_pour_steps=1)
+    assert (cfg.max_pick_steps, cfg.max_pour_steps) == (1, 1)
+    default = RunnerConfig()
+    assert (default.max_pick_steps, default.max_pour_steps) == (250, 320)  # docs/evaluation.md
+    assert default.phi_done == 0.95 and default.grounding == "instruction"
+    with pytest.raises(InvalidInputError, match="grounding mode"):
+        RunnerConfig(grounding="maybe")  # type: ignore[arg-type]
+
+
+def test_step_limits_come_from_the_checkpoint_or_the_defaults() -> None:
+    assert step_limits({}) == (250, 320)
+    assert step_limits({"max_pick_steps": "90", "max_pour_steps": 130.0}) == (90, 130)
+    assert step_limits({"max_pick_steps": 90}) == (90, 320)
+    assert step_limits({"max_pour_steps": 7}) == (250, 7)
