@@ -28,7 +28,9 @@ from langpolicy.sim.scene import sample_scene
 from langpolicy.sim.seeds import split_of, stream
 
 REAL_SEED = 157
-"""Seeds 158 and 159 failed with the expert of 2026-12 (pour missed, then spilled)."""
+"""Seeds 157-159 all succeed with the expert of 2026-12-18 (158 and 159 failed with an earlier
+one), so this dataset has no failure records; the accounting of failures is checked either way
+(test_real.py), and failed seeds are tested with fake physics (test_generate.py)."""
 REAL_EPISODES = 3
 
 
@@ -147,7 +149,7 @@ def digests(root: Path) -> dict[int, str]:
 
 @pytest.fixture(scope="session")
 def real_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Seeds from 157 with the real expert: 3 episodes (and its failures), chunks of 2 seeds."""
+    """Seeds from 157 with the real expert: 3 episodes (and any failures), chunks of 2 seeds."""
     root = tmp_path_factory.mktemp("real") / "ds"
     cfg = GenerateConfig(
         root, REAL_EPISODES, seed=REAL_SEED, chunk_size=2, workers=1, progress=False
