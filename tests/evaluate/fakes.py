@@ -40,6 +40,8 @@ class FakeEnv:
     particles: dict[str, Any] = field(
         default_factory=lambda: {"total": 24, "in_cup": 4, "left_cup": 20, "in_bowl": {}}
     )
+    left_from: int | None = None
+    """The env step from which one more particle has left the cup (a pour event)."""
     steps: int = 0
     resets: int = 0
     renders: int = 0
@@ -52,6 +54,9 @@ class FakeEnv:
         self.actions = []
         return np.full(7, 0.25), {}
 
+    def push(self, push: Any) -> np.ndarray:
+        return np.array([1.0, 2.0, 0.0])
+
     def render(self) -> np.ndarray:
         self.renders += 1
         return np.zeros((320, 569, 3), dtype=np.uint8)
@@ -59,10 +64,15 @@ class FakeEnv:
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         self.steps += 1
         self.actions.append(np.array(action))
+        assert self.world is not None
+        self.world.tool_position = np.array(action[:3], dtype=np.float64)
+        particles = dict(self.particles)
+        if self.left_from is not None and self.steps >= self.left_from:
+            particles["left_cup"] += 1
         info = {
             "pick_success": self.pick_from is not None and self.steps >= self.pick_from,
             "pour_success": self.pour_from is not None and self.steps >= self.pour_from,
-            "particles": dict(self.particles),
+            "particles": particles,
         }
         return np.array(action, dtype=np.float64), 0.0, self.steps == self.blow_at, False, info
 

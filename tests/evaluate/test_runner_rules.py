@@ -11,11 +11,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from torch import nn
 
 import langpolicy.evaluate.runner as runner
 from evaluate.fakes import FakeEnv, FakeGrounder, FakePerception, FakePolicy, belief
 from langpolicy.errors import InvalidInputError
 from langpolicy.evaluate.runner import RunnerConfig, generated_texts, run_episode, step_limits
+from langpolicy.policy.base import ActOutput, PolicyModule
 from langpolicy.sim.env import ACTION_HIGH
 from langpolicy.sim.scene import Scene, sample_scene
 
@@ -344,7 +346,7 @@ def test_the_smallest_step_limits_and_the_defaults() -> None:
     cfg = RunnerConfig(max_pick_steps=1, max_pour_steps=1)
     assert (cfg.max_pick_steps, cfg.max_pour_steps) == (1, 1)
     default = RunnerConfig()
-    assert (default.max_pick_steps, default.max_pour_steps) == (250, 320)  # docs/evaluation.md
+    assert (default.max_pick_steps, default.max_pour_steps) == (250, 320)  # docs/benchmark.md
     assert default.phi_done == 0.95 and default.grounding == "instruction"
     with pytest.raises(InvalidInputError, match="grounding mode"):
         RunnerConfig(grounding="maybe")  # type: ignore[arg-type]
@@ -355,3 +357,152 @@ def test_step_limits_come_from_the_checkpoint_or_the_defaults() -> None:
     assert step_limits({"max_pick_steps": "90", "max_pour_steps": 130.0}) == (90, 130)
     assert step_limits({"max_pick_steps": 90}) == (90, 320)
     assert step_limits({"max_pour_steps": 7}) == (250, 7)
+
+
+def test_held_out_words_give_the_held_out_sentences(scene: Scene) -> None:
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, FakeEnv(), heldout_words=True)
+    heldout = generated_texts(scene, heldout=True)
+    assert heldout != generated_texts(scene)  # this seed's sentences differ
+    assert (out.pick.text, out.pour.text if out.pour else None) == heldout
+    assert [t for t, _ in policy.resets] == list(heldout)
+
+
+def test_one_given_sentence_makes_the_sentences_the_judge(scene: Scene) -> None:
+    cfg = RunnerConfig(max_pick_steps=2, max_pour_steps=2)
+    generated = generated_texts(scene)[1]
+    grounder = FakeGrounder(
+        {PICK_TEXT: GROUNDER.table[PICK_TEXT], generated: belief(generated, kind="bowl")}
+    )
+    out = run_episode(
+        FakePolicy({"pick": 1, "pour": 1}), scene, FakePerception(), pick_text=PICK_TEXT,  # type: ignore[arg-type]
+        cfg=cfg, env=FakeEnv(), grounder=grounder,  # type: ignore[arg-type]
+    )  # fmt: skip
+    assert out.cup == "cup-blue"  # judged against the pick sentence given
+
+
+def test_a_forced_sentence_that_fits_no_single_object_keeps_the_seeds_target(scene: Scene) -> None:
+    texts = {"pick_text": "grab the cup", "pour_text": "grab the green cup"}  # ambiguous, no match
+    out = _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding="check",
+               force=True, judge="sentence", **texts)  # fmt: skip
+    assert out.status == "ok"
+    assert (out.cup, out.bowl, out.quantity) == (scene.task.cup, scene.task.bowl, "some")
+
+
+def test_the_probe_follows_the_judged_objects_and_the_push(scene: Scene) -> None:
+    import dataclasses
+
+    from langpolicy.sim.variation import Push
+
+    closing = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # over cup-blue (x 0.1), closed
+    cfg = RunnerConfig(max_pick_steps=3, max_pour_steps=3, push=Push())
+    env = FakeEnv(left_from=2 + 20 + 3 + 4)  # a particle leaves on the 4th settling step
+    out = run_episode(
+        FakePolicy({"pick": 2, "pour": 3}, target=closing), scene, FakePerception(),  # type: ignore[arg-type]
+        pick_text=PICK_TEXT, pour_text=POUR_TEXT, cfg=cfg, env=env, grounder=GROUNDER,  # type: ignore[arg-type]
+    )  # fmt: skip
+    grasp = out.events["grasp"]
+    assert grasp["target"] == "cup-blue" and grasp["step"] == 1 and grasp["correct"]
+    assert grasp["dst_cm"] == 0.0
+    assert out.events["push"] == {"step": 1, "wrench": [1.0, 2.0, 0.0]}
+    assert out.events["pour_event"]["step"] == 4  # counted within the settling
+    assert out.events["pour_event"]["target"] == "bowl-small-square-yellow"
+    assert len(out.pour.tools) == 3 if out.pour else False  # no tool point while settling
+    again = run_episode(
+        FakePolicy({"pick": 2, "pour": 3}, target=closing), scene, FakePerception(),  # type: ignore[arg-type]
+        pick_text=PICK_TEXT, pour_text=POUR_TEXT, env=FakeEnv(), grounder=GROUNDER,  # type: ignore[arg-type]
+        cfg=dataclasses.replace(cfg, push=None),
+    )  # fmt: skip
+    assert again.events["push"] is None and again.events["pour_event"] is None
+
+
+def test_the_recorded_states_are_the_simulated_ones_from_the_start(scene: Scene) -> None:
+    out = _run(scene, FakePolicy({"pick": 2, "pour": 1}), FakeEnv())
+    assert out.pick.states == [[0.25] * 7, [0.26] * 7, [0.27] * 7]
+    assert out.pour is not None and out.pour.states == [[0.27] * 7, [0.28] * 7]
+    assert out.pick.tools == [[0.26] * 3, [0.27] * 3]
+
+
+def test_a_refused_episode_records_that_nothing_moved(scene: Scene) -> None:
+    out = _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding="instruction",
+               pick_text="grab the green cup", pour_text=POUR_TEXT)  # fmt: skip
+    for sub in (out.pick, out.pour):
+        assert sub is not None
+        assert (sub.steps, sub.timed_out, sub.attended, sub.states, sub.tools) == (
+            0,
+            False,
+            "",
+            [],
+            [],
+        )
+        assert (sub.candidate_ids, sub.attention) == ((), {})
+    assert out.events == {"grasp": None, "pour_event": None, "push": None}
+    assert out.mode == "cl" and out.particles == {} and out.seed == SEED
+
+
+class _Plain:
+    """A protocol policy with neither `attention` nor `has_attention`."""
+
+    def reset(self, instruction: str, observation: Any) -> None:
+        pass
+
+    def act(self, observation: Any) -> Any:
+        from langpolicy.evaluate.protocol import Action
+
+        return Action(np.full(7, 0.5), True)
+
+
+class _Attending(_Plain):
+    def __init__(self) -> None:
+        self.attention = {"cup-red": 0.2, "bowl-small-square-yellow": 0.8}
+
+
+def test_a_policy_without_attention_attends_to_nothing(scene: Scene) -> None:
+    out = _run(scene, _Plain(), FakeEnv())  # type: ignore[arg-type]
+    assert out.pick.attention == {} and out.pick.attended == ""
+    attending = _run(scene, _Attending(), FakeEnv())  # type: ignore[arg-type]
+    assert attending.pick.attended == "bowl-small-square-yellow"  # has_attention by default
+
+
+def test_an_observer_of_a_plain_policy_gets_its_target_and_uniform_attention(scene: Scene) -> None:
+    outs: list[Any] = []
+    _run(scene, _Plain(), FakeEnv(), observer=lambda n, e, o, s: outs.append(o))  # type: ignore[arg-type]
+    first = outs[0]
+    np.testing.assert_array_equal(first.target, np.full(7, 0.5))
+    np.testing.assert_array_equal(first.trajectory, np.full((1, 7), 0.5))
+    np.testing.assert_allclose(first.attention, [1 / 3] * 3 + [0.0] * 3)
+    assert first.phi == 1.0
+
+
+class _Module(PolicyModule):
+    """A PolicyModule whose phase rises 0.9499 -> 0.95 on the `edge`-th act."""
+
+    def __init__(self, edge: int) -> None:
+        nn.Module.__init__(self)
+        self.edge, self.k, self.outputs = edge, 0, []
+
+    def reset(self, features: Any, mask: Any, sentence: str, state: Any) -> np.ndarray:
+        self.k = 0
+        return np.array([0.6, 0.4, 0.0, 0.0, 0.0, 0.0])
+
+    def act(self, state: Any, horizon: int = 20) -> ActOutput:
+        self.k += 1
+        phi = 0.95 if self.k >= self.edge else 0.9499
+        out = ActOutput(np.asarray(state) + 0.01, np.zeros(6), phi, np.zeros((1, 7)))
+        self.outputs.append(out)
+        return out
+
+
+@pytest.mark.parametrize(("phi_done", "steps"), [(0.95, 3), (0.9501, 5)])
+def test_a_policy_module_is_done_when_its_phase_reaches_phi_done(
+    scene: Scene, phi_done: float, steps: int
+) -> None:
+    module = _Module(edge=3)
+    seen: list[Any] = []
+    cfg = RunnerConfig(max_pick_steps=5, max_pour_steps=5, phi_done=phi_done, grounding="off")
+    out = run_episode(module, scene, FakePerception(), cfg=cfg, env=FakeEnv(),  # type: ignore[arg-type]
+                      observer=lambda n, e, o, s: seen.append(o))  # fmt: skip
+    assert out.pick.steps == steps and out.pick.timed_out is (steps == 5)
+    assert out.pick.attention == {"cup-red": 0.6, "cup-blue": 0.4, "bowl-small-square-yellow": 0.0}
+    assert out.pick.attended == "cup-red"
+    assert seen[:steps] == module.outputs[:steps]  # the module's own outputs, not rebuilt

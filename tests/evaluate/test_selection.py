@@ -18,7 +18,7 @@ from langpolicy.evaluate.outcome import EpisodeOutcome, SubtaskOutcome
 from langpolicy.evaluate.selection import check_seed, next_seeds, select
 from langpolicy.evaluate.tasks import TaskSpec
 
-S = 1_000_000  # the first test seed (docs/evaluation.md)
+S = 1_000_000  # the first test seed (README: "seeds from 1,000,000")
 
 
 def _ok(i: int) -> dict[str, Any]:
