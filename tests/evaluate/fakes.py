@@ -40,6 +40,8 @@ class FakeEnv:
     particles: dict[str, Any] = field(
         default_factory=lambda: {"total": 24, "in_cup": 4, "left_cup": 20, "in_bowl": {}}
     )
+    offset: float = 0.0
+    """Added to every target to give the next state (a state outside the limits, say)."""
     left_from: int | None = None
     """The env step from which one more particle has left the cup (a pour event)."""
     steps: int = 0
@@ -74,31 +76,31 @@ class FakeEnv:
             "pour_success": self.pour_from is not None and self.steps >= self.pour_from,
             "particles": particles,
         }
-        return np.array(action, dtype=np.float64), 0.0, self.steps == self.blow_at, False, info
+        state = np.array(action, dtype=np.float64) + self.offset
+        return state, 0.0, self.steps == self.blow_at, False, info
 
 
 class FakePerception:
-    """Every scene object in the image, in scene order, its box at x 0.1 k."""
+    """Every scene object in the image, in scene order, its box at x 0.1 k, then the
+    `extra` detections (e.g. "unmatched:cup-green", a detection of no scene object)."""
 
     name = "fake"
 
-    def __init__(self) -> None:
+    def __init__(self, extra: tuple[str, ...] = ()) -> None:
+        self.extra = extra
         self.targets: list[str] = []
+        self.images: list[tuple[int, ...] | None] = []
 
     def candidates(
         self, env: Any, image: np.ndarray | None = None, target_id: str = ""
     ) -> CandidateSlots:
         self.targets.append(target_id)
-        ids = list(env.world.scene.ids)
+        self.images.append(None if image is None else image.shape)
+        ids = list(env.world.scene.ids) + list(self.extra)
         features = np.zeros((6, 5), dtype=np.float32)
         for k, oid in enumerate(ids):
-            features[k] = [
-                class_value_of(object_class(oid).index),
-                0.1 * k,
-                0.4,
-                0.1 * k + 0.1,
-                0.5,
-            ]
+            cls = object_class(oid.removeprefix("unmatched:"))
+            features[k] = [class_value_of(cls.index), 0.1 * k, 0.4, 0.1 * k + 0.1, 0.5]
         mask = np.array([k < len(ids) for k in range(6)])
         padded = tuple(ids) + ("",) * (6 - len(ids))
         label = ids.index(target_id) if target_id in ids else -1
@@ -135,6 +137,7 @@ class FakePolicy:
         self.has_attention = True
 
     def reset(self, instruction: str, observation: Observation) -> None:
+        assert observation["instruction"] == instruction
         self.resets.append((instruction, observation))
         self.k = 0
         ids = [i for i, m in zip(observation["candidate_ids"], observation["candidate_mask"],

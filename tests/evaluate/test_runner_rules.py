@@ -18,7 +18,7 @@ from evaluate.fakes import FakeEnv, FakeGrounder, FakePerception, FakePolicy, be
 from langpolicy.errors import InvalidInputError
 from langpolicy.evaluate.runner import RunnerConfig, generated_texts, run_episode, step_limits
 from langpolicy.policy.base import ActOutput, PolicyModule
-from langpolicy.sim.env import ACTION_HIGH
+from langpolicy.sim.env import ACTION_HIGH, ACTION_LOW
 from langpolicy.sim.scene import Scene, sample_scene
 
 SEED = 1_000_006  # cup-red, cup-blue, bowl-small-square-yellow; task: cup-red, yellow, "some"
@@ -53,17 +53,21 @@ def _run(
     pick: int = 8,
     pour: int = 8,
     grounding: str = "off",
+    perception: FakePerception | None = None,
     **kw: Any,
 ) -> runner.EpisodeOutcome:
     cfg = RunnerConfig(max_pick_steps=pick, max_pour_steps=pour, grounding=grounding)  # type: ignore[arg-type]
     kw.setdefault("grounder", GROUNDER)
-    return run_episode(policy, scene, FakePerception(), cfg=cfg, env=env, **kw)  # type: ignore[arg-type]
+    perception = perception or FakePerception()
+    return run_episode(policy, scene, perception, cfg=cfg, env=env, **kw)  # type: ignore[arg-type]
 
 
 def test_each_subtask_ends_on_the_step_the_policy_says_done(scene: Scene) -> None:
     env = FakeEnv(pick_from=1, pour_from=1)
     policy = FakePolicy({"pick": 5, "pour": 3})
-    out = _run(scene, policy, env)
+    perception = FakePerception()
+    out = _run(scene, policy, env, perception=perception)
+    assert out.seed == SEED and perception.images == [(320, 569, 3)] * 2  # each start's image
     assert (out.pick.steps, out.pour.steps if out.pour else None) == (5, 3)
     assert not out.pick.timed_out and out.pour is not None and not out.pour.timed_out
     assert out.status == "ok" and out.pick_success and out.pour_success and out.seq_success
@@ -117,13 +121,26 @@ def test_the_pour_is_judged_after_half_a_second_of_settling(
     assert out.pour_success is ok and env.steps == 38
 
 
-def test_the_held_target_is_the_state_the_subtask_ended_in_clipped(scene: Scene) -> None:
-    far = np.full(7, 10.0)  # beyond every joint limit and the gripper's 1.0
+@pytest.mark.parametrize("far", [10.0, -10.0])  # beyond every joint limit and the gripper's
+def test_the_targets_sent_are_clipped_to_the_action_limits(scene: Scene, far: float) -> None:
     env = FakeEnv()
-    _run(scene, FakePolicy({"pick": 2, "pour": 2}, target=far), env)
-    np.testing.assert_array_equal(env.actions[0], ACTION_HIGH)
+    _run(scene, FakePolicy({"pick": 2, "pour": 2}, target=np.full(7, far)), env)
+    edge = ACTION_HIGH if far > 0 else ACTION_LOW
     for a in env.actions:  # the sub-tasks' targets and the held ones alike
-        np.testing.assert_array_equal(a, ACTION_HIGH)
+        np.testing.assert_array_equal(a, edge)
+
+
+@pytest.mark.parametrize("offset", [20.0, -20.0])
+def test_the_held_target_is_the_state_the_subtask_ended_in_clipped(
+    scene: Scene, offset: float
+) -> None:
+    env = FakeEnv(offset=offset)  # the state drifts past the limits
+    _run(scene, FakePolicy({"pick": 2, "pour": 2}, target=np.zeros(7)), env)
+    edge = ACTION_HIGH if offset > 0 else ACTION_LOW
+    held = env.actions[2 : 2 + 20] + env.actions[2 + 20 + 2 :]
+    assert len(held) == 20 + 10
+    for a in held:
+        np.testing.assert_array_equal(a, edge)
 
 
 @pytest.mark.parametrize(
@@ -301,11 +318,13 @@ def test_one_recorded_state_per_subtask_is_enough(scene: Scene) -> None:
 
 def test_the_observer_sees_every_control_step_but_not_the_held_ones(scene: Scene) -> None:
     seen: list[tuple[str, float, int]] = []
+    fake = FakeEnv()
 
     def observer(name: str, env: Any, out: Any, slots: Any) -> None:
+        assert env is fake
         seen.append((name, float(out.phi), len(slots.ids)))
 
-    _run(scene, FakePolicy({"pick": 2, "pour": 3}), FakeEnv(), observer=observer)
+    _run(scene, FakePolicy({"pick": 2, "pour": 3}), fake, observer=observer)
     assert seen == [("pick", 0.0, 6), ("pick", 1.0, 6)] + [("pour", 0.0, 6)] * 2 + [
         ("pour", 1.0, 6)
     ]
@@ -359,11 +378,13 @@ def test_step_limits_come_from_the_checkpoint_or_the_defaults() -> None:
     assert step_limits({"max_pour_steps": 7}) == (250, 7)
 
 
-def test_held_out_words_give_the_held_out_sentences(scene: Scene) -> None:
+def test_held_out_words_give_the_held_out_sentences() -> None:
+    scene = sample_scene(1_000_003)
     policy = FakePolicy({"pick": 1, "pour": 1})
     out = _run(scene, policy, FakeEnv(), heldout_words=True)
     heldout = generated_texts(scene, heldout=True)
-    assert heldout != generated_texts(scene)  # this seed's sentences differ
+    plain = generated_texts(scene)
+    assert heldout[0] != plain[0] and heldout[1] != plain[1]  # this seed's both differ
     assert (out.pick.text, out.pour.text if out.pour else None) == heldout
     assert [t for t, _ in policy.resets] == list(heldout)
 
@@ -506,3 +527,27 @@ def test_a_policy_module_is_done_when_its_phase_reaches_phi_done(
     assert out.pick.attention == {"cup-red": 0.6, "cup-blue": 0.4, "bowl-small-square-yellow": 0.0}
     assert out.pick.attended == "cup-red"
     assert seen[:steps] == module.outputs[:steps]  # the module's own outputs, not rebuilt
+
+
+def test_a_sentence_grounded_to_a_detection_of_no_scene_object_keeps_the_seeds_target(
+    scene: Scene,
+) -> None:
+    """The green cup is a detection that matches no object: it cannot be judged against."""
+    perception = FakePerception(extra=("unmatched:cup-green",))
+    texts = {"pick_text": "grab the green cup", "pour_text": POUR_TEXT}
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, FakeEnv(), grounding="instruction", perception=perception, **texts)
+    assert out.grounding["pick"]["target"] == "unmatched:cup-green" and out.status == "ok"
+    assert out.cup == scene.task.cup and out.bowl == scene.task.bowl
+    assert perception.targets[1] == scene.task.cup
+
+
+def test_a_pour_sentence_naming_another_bowl_is_judged_against_that_bowl() -> None:
+    scene = sample_scene(1_000_003)  # the task's bowl is the pink one; a green one stands by
+    assert scene.task.bowl == "bowl-small-square-pink" and "bowl-small-round-green" in scene.ids
+    text = "pour a little into the green bowl"
+    grounder = FakeGrounder({text: belief(text, kind="bowl", color="green", quantity="some"),
+                             PICK_TEXT: belief(PICK_TEXT, kind="cup")})  # fmt: skip
+    out = _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding="check",
+               pick_text=PICK_TEXT, pour_text=text, grounder=grounder)  # fmt: skip
+    assert (out.cup, out.bowl, out.quantity) == ("cup-red", "bowl-small-round-green", "some")
