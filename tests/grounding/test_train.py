@@ -5,6 +5,7 @@ back with the epoch of the best validation accuracy."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -129,10 +130,15 @@ def test_accuracy_is_the_share_right_per_slot_and_with_every_slot_right() -> Non
     assert net.rows == [3, 1] and not net.training  # in batches, in eval mode
 
 
-def test_a_tiny_training_run_writes_the_best_epoch_and_loads_back(tmp_path: Path) -> None:
+def test_a_tiny_training_run_writes_the_best_epoch_and_loads_back(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     cfg = GrounderTrainConfig(sentences=12, val_sentences=6, epochs=3, batch=5, hidden=4, seed=1)
     out = tmp_path / "g.safetensors"
     record = train_grounder(cfg, out, progress=False)
+    quiet = capsys.readouterr()
+    assert quiet.out == "" and quiet.err == ""  # no bar, no epoch line
+    assert record["encode_s"] >= 0 and record["train_s"] >= 0
     history = record["history"]
     assert [h["epoch"] for h in history] == [1, 2, 3]
     val_all = [h["val"]["all"] for h in history]
@@ -142,10 +148,12 @@ def test_a_tiny_training_run_writes_the_best_epoch_and_loads_back(tmp_path: Path
     assert record["config"]["sentences"] == 12 and f"layer {ENCODER_LAYER}" in record["encoder"]
     grounder = load_grounder(out)
     assert grounder.net.hidden == 4 and grounder.info["best_epoch"] == best
-    words = {w for r in corpus(12, np.random.default_rng(1)) for w in r.text.lower().split()}
-    assert grounder.vocabulary and grounder.vocabulary <= {w.strip(".,!?") for w in words}
+    texts = [r.text for r in corpus(12, np.random.default_rng(1))]
+    assert grounder.vocabulary == {w for t in texts for w in re.findall("[a-z]+", t.lower())}
     # the weights written are the best epoch's: its validation accuracy is what they give
     val = encode(corpus(6, np.random.default_rng(1 + VALIDATION_SEED_OFFSET)), progress=False)
     assert accuracy(grounder.net, val) == pytest.approx(record["val_accuracy"])
-    again = train_grounder(cfg, tmp_path / "h.safetensors", progress=False)
+    again = train_grounder(cfg, tmp_path / "h.safetensors")  # with the bars, by default
     assert again["history"] == history  # seeded: the same run again
+    shown = capsys.readouterr()
+    assert "encode" in shown.err and "epoch 3: loss" in shown.out + shown.err
