@@ -247,3 +247,44 @@ def test_weights_that_do_not_fit_the_header_are_refused(tmp_path: Path) -> None:
     save_weights(path, _net(hidden=5), _meta(str(GROUNDER_VERSION)) | {"hidden": "7"})
     with pytest.raises(CheckpointError, match="grounder weights do not load"):
         load_grounder(path)
+
+
+def test_a_new_parsers_queries_start_small() -> None:
+    torch.manual_seed(0)
+    q = SlotParser(64).query.detach()
+    assert q.shape == (len(SLOTS), 64)
+    assert 0.07 < float(q.std()) < 0.13  # N(0, 1) draws times 0.1
+
+
+def test_an_unknown_colour_word_is_found_at_the_end_of_a_long_sentence(shipped: Grounder) -> None:
+    text = " ".join(["please"] * 66 + ["grab", "the", "salmon", "cup"])  # 70 words
+    belief = shipped.parse(text)  # past the policy's 15 words and the 60 of 10 * 6
+    assert belief.color_word == "salmon" and belief.probs["color"]["red"] == 1.0
+
+
+def test_a_missing_grounder_file_is_a_checkpoint_error(tmp_path: Path) -> None:
+    with pytest.raises(CheckpointError, match="not found"):
+        load_grounder(tmp_path / "none.safetensors")
+
+
+def test_two_grounder_files_of_the_same_time_are_told_apart(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.safetensors", tmp_path / "b.safetensors"
+    save_grounder(_net(), a, {"name": "a"}, frozenset())
+    save_grounder(_net(), b, {"name": "b"}, frozenset())
+    for p in (a, b):
+        os.utime(p, ns=(5, 5))
+    assert load_grounder(a).info == {"name": "a"} and load_grounder(b).info == {"name": "b"}
+
+
+def test_a_header_without_slots_is_refused_and_without_vocabulary_or_info_loads(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "g.safetensors"
+    meta = _meta(str(GROUNDER_VERSION))
+    save_weights(path, _net(), {k: v for k, v in meta.items() if k != "slots"})
+    with pytest.raises(CheckpointError, match="other slot values"):
+        load_grounder(path)
+    save_weights(path, _net(), {k: v for k, v in meta.items() if k not in ("vocabulary", "info")})
+    os.utime(path, ns=(3, 3))
+    g = load_grounder(path)
+    assert g.vocabulary == frozenset() and g.info == {}
