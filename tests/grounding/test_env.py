@@ -35,9 +35,11 @@ class _Slots:
 class _FakeDetector:
     def __init__(self) -> None:
         self.calls: list[tuple[int, str]] = []
+        self.envs: list[object] = []
 
     def candidates(self, env: object, image: np.ndarray, target_id: str) -> _Slots:
         self.calls.append((image.shape[0], target_id))
+        self.envs.append(env)
         return _Slots()
 
 
@@ -58,6 +60,7 @@ def test_with_the_detector_the_objects_are_its_detections_in_the_camera_image() 
     ]
     assert seen[0].x == pytest.approx(0.7)
     assert detector.calls == [(320, "")]  # the current camera image, no target hint
+    assert detector.envs == [env.unwrapped]
     ok = env.ground("grab the blue cup", "pick")  # a cup the oracle would not see
     assert (ok.status, ok.target) == ("ok", "cup-blue")
     assert env.ground("grab the blue cup", "pour").status != "ok"  # the sub-task is passed on
@@ -84,3 +87,22 @@ def test_a_given_grounder_is_the_one_used() -> None:
     env = GroundingCheck(TabletopEnv(render_mode=None), grounder=mine)
     assert env.grounder is mine
     assert GroundingCheck(TabletopEnv(render_mode=None)).grounder is shipped
+
+
+def test_the_detector_is_loaded_once_on_first_use(monkeypatch: pytest.MonkeyPatch) -> None:
+    from langpolicy.perception.detector import DetectorPerception
+
+    loaded: list[_FakeDetector] = []
+
+    def load(cls: type) -> _FakeDetector:
+        loaded.append(_FakeDetector())
+        return loaded[-1]
+
+    monkeypatch.setattr(DetectorPerception, "load", classmethod(load))
+    env = GroundingCheck(TabletopEnv(render_mode=None), perception="detector")
+    env.reset(seed=1000005)
+    assert loaded == []  # not before it is needed
+    env.seen()
+    env.seen()
+    assert len(loaded) == 1 and len(loaded[0].calls) == 2
+    env.close()
