@@ -153,12 +153,12 @@ def test_a_blow_up_ends_the_episode_as_a_failure(
     env = FakeEnv(pick_from=1, pour_from=1, blow_at=blow_at)
     out = _run(scene, FakePolicy({"pick": 5, "pour": 3}), env)
     assert out.status == "blowup" and env.steps == blow_at
-    assert out.pick.steps == pick_steps and not out.pour_success and not out.seq_success
+    assert out.pick.steps == pick_steps and out.pour_success is False and not out.seq_success
     assert (out.pour.steps if out.pour else None) == pour_steps
     assert out.particles == {}
     assert out.pick.timed_out is False  # a blown-up sub-task did not time out
     if pour_steps is None:
-        assert not out.pick_success and out.pour is None
+        assert out.pick_success is False and out.pour is None
 
 
 def test_the_particles_are_read_after_settling(scene: Scene) -> None:
@@ -177,8 +177,9 @@ def test_a_sentence_that_fits_no_object_is_refused_before_any_step(scene: Scene)
         pour_text=POUR_TEXT,
     )  # fmt: skip
     assert out.status == "refused" and env.steps == 0 and policy.resets == []
-    assert not out.pick_success and not out.pour_success and not out.seq_success
+    assert out.pick_success is False and out.pour_success is False and not out.seq_success
     assert out.pick.text == "grab the green cup" and out.pour is not None
+    assert out.pour.text == POUR_TEXT
     assert out.grounding["pick"]["status"] == "no_match" and out.grounding["pour"]["status"] == "ok"
     assert out.to_json()["pick_grounding"] == "no_match"
     assert (out.cup, out.bowl, out.quantity) == (
@@ -238,7 +239,7 @@ def test_without_sentences_the_judge_is_the_scene(scene: Scene) -> None:
 
 
 def test_a_judge_that_does_not_exist_is_refused(scene: Scene) -> None:
-    with pytest.raises(InvalidInputError, match="judge"):
+    with pytest.raises(InvalidInputError, match=r"^unknown judge 'teacher'; valid: 'sentence'"):
         _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), judge="teacher")
 
 
@@ -344,7 +345,7 @@ def test_without_an_env_one_is_made_with_room_for_both_limits(
 ) -> None:
     made: list[Any] = []
 
-    def make(config: Any, render_mode: Any = None) -> FakeEnv:
+    def make(config: Any, render_mode: Any = "the env's default") -> FakeEnv:
         made.append((config, render_mode))
         return FakeEnv()
 
@@ -367,7 +368,7 @@ def test_the_smallest_step_limits_and_the_defaults() -> None:
     default = RunnerConfig()
     assert (default.max_pick_steps, default.max_pour_steps) == (250, 320)  # docs/benchmark.md
     assert default.phi_done == 0.95 and default.grounding == "instruction"
-    with pytest.raises(InvalidInputError, match="grounding mode"):
+    with pytest.raises(InvalidInputError, match=r"^unknown grounding mode 'maybe'; valid: "):
         RunnerConfig(grounding="maybe")  # type: ignore[arg-type]
 
 
