@@ -1,13 +1,18 @@
 """Grounding on the held-out split: test scenes, held-out words, the detector in the loop.
 
-For each test scene (seeds from 1,000,000) the first camera image goes through perception
-(the shipped detector by default), then each sentence through the grounder:
+For each test scene (seeds from 1,000,000; `--validation`: from 900,000) the first camera
+image goes through perception (the shipped detector by default), then each sentence through
+the grounder:
 - valid: the generator's pick and pour sentences for the seed's task (held-out words);
   right when grounded "ok" to the task's object, refused when not "ok";
 - no-match: a description of a cup and of a bowl absent from the scene
   (`describe_no_match`); detected when grounded "no_match";
 - ambiguous: a description that fits two or more cups / bowls (`describe_ambiguous`, where
-  the scene allows one); detected when grounded "ambiguous".
+  the scene allows one); detected when grounded "ambiguous";
+- spatial: "pick up the cup on the far left" / "pour some into the central bowl" (the
+  position words of `lang.slots.POSITION_WORDS`, held out unless `--training-words`) where
+  two or more seen objects of the kind stand apart; right when grounded "ok" to the seen
+  object standing there (left to right in the image).
 `ground_ms` times the detector's inference on the image + parsing + matching per
 sentence, on one thread (the render, and the simulator's truth that names the ids, are
 not timed).
@@ -31,10 +36,11 @@ from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, generated_descriptions
 from langpolicy.grounding.parser import load_grounder
 from langpolicy.grounding.resolve import ground, seen_from_slots
 from langpolicy.lang.describe import describe_ambiguous, describe_no_match
+from langpolicy.lang.slots import POSITION_WORDS
 from langpolicy.provenance import cpu_model, stamped
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene
-from langpolicy.sim.seeds import TEST_SEED_START, stream
+from langpolicy.sim.seeds import TEST_SEED_START, VALIDATION_SEED_START, stream
 
 
 def _cases(scene: Any, heldout: bool) -> list[dict[str, Any]]:
@@ -57,12 +63,33 @@ def _cases(scene: Any, heldout: bool) -> list[dict[str, Any]]:
     return cases
 
 
-def run(scenes: int, perception_name: str, heldout: bool, grounder_path: str | None) -> dict:
+def _spatial_cases(slots: Any, heldout: bool, rng: np.random.Generator) -> list[dict[str, Any]]:
+    seen = seen_from_slots(slots.ids, slots.features, slots.mask)
+    cases = []
+    for subtask, kind in (("pick", "cup"), ("pour", "bowl")):
+        mine = sorted((o for o in seen if o.cls.kind == kind), key=lambda o: o.x)
+        where = {"left": mine[:1], "right": mine[-1:], "middle": mine[1:-1]}
+        for value, there in where.items():
+            if len(mine) < 2 or len(there) != 1 or there[0].id.startswith("unmatched"):
+                continue
+            c = POSITION_WORDS[value]
+            words = c.heldout_words if heldout else c.words
+            w = words[int(rng.integers(len(words)))]
+            phrase = f"the {kind} {w}" if " " in w else f"the {w} {kind}"
+            text = f"pick up {phrase}" if subtask == "pick" else f"pour some into {phrase}"
+            cases.append({"case": "spatial", "subtask": subtask, "text": text,
+                          "expect": there[0].id})  # fmt: skip
+    return cases
+
+
+def run(
+    scenes: int, perception_name: str, heldout: bool, grounder_path: str | None, start: int
+) -> dict:
     grounder = load_grounder(grounder_path)
     env = TabletopEnv(render_mode=None)
     rows: list[dict[str, Any]] = []
     times: list[float] = []
-    for seed in range(TEST_SEED_START, TEST_SEED_START + scenes):
+    for seed in range(start, start + scenes):
         scene = sample_scene(seed)
         env.reset(options={"scene": scene})
         image = env.render()
@@ -71,7 +98,8 @@ def run(scenes: int, perception_name: str, heldout: bool, grounder_path: str | N
         # evaluation's bookkeeping, not part of what a robot runs, so it is not timed
         slots = perception.candidates(env, image, "")
         detector = getattr(perception, "detector", None)
-        for case in _cases(scene, heldout):
+        spatial = _spatial_cases(slots, heldout, np.random.default_rng([seed, 78]))
+        for case in [*_cases(scene, heldout), *spatial]:
             t0 = time.perf_counter()
             if detector is not None:
                 detector.detect(image)
@@ -96,7 +124,10 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
     valid = [r for r in rows if r["case"] == "valid"]
     pours = [r for r in valid if r["subtask"] == "pour"]
     out: dict[str, Any] = {
-        "n": {c: sum(r["case"] == c for r in rows) for c in ("valid", "no_match", "ambiguous")},
+        "n": {
+            c: sum(r["case"] == c for r in rows)
+            for c in ("valid", "no_match", "ambiguous", "spatial")
+        },
         "no_match_detected": _detected(rows, "no_match"),
         "ambiguous_detected": _detected(rows, "ambiguous"),
         "false_refusal": _share([r["status"] != "ok" for r in valid]),
@@ -105,6 +136,10 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
         "ground_ms": 1000 * float(np.mean(times)),
         "ground_ms_p99": 1000 * float(np.percentile(times, 99)),
     }  # fmt: skip
+    spatial = [r for r in rows if r["case"] == "spatial"]
+    out["spatial_right"] = _share(
+        [r["status"] == "ok" and r["target"] == r["expect"] for r in spatial]
+    )
     for sub in ("pick", "pour"):
         for case in ("no_match", "ambiguous"):
             flags = [r["status"] == case for r in rows if r["case"] == case and r["subtask"] == sub]
@@ -116,7 +151,7 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
 
 
 def _right(r: dict[str, Any]) -> bool:
-    if r["case"] == "valid":
+    if r["case"] in ("valid", "spatial"):
         return r["status"] == "ok" and r["target"] == r["expect"]
     return r["status"] == r["case"]
 
@@ -127,19 +162,23 @@ def main() -> None:
     parser.add_argument("--perception", choices=("detector", "oracle"), default="detector")
     parser.add_argument("--training-words", action="store_true", help="no held-out words")
     parser.add_argument("--grounder", default=None, help="default: the shipped one")
+    parser.add_argument(
+        "--validation", action="store_true", help="validation scenes (from 900,000): choosing"
+    )
     parser.add_argument("--out", default="benchmarks/results/grounding_eval.json")
     args = parser.parse_args()
+    start = VALIDATION_SEED_START if args.validation else TEST_SEED_START
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    result = run(args.scenes, args.perception, not args.training_words, args.grounder)
+    result = run(args.scenes, args.perception, not args.training_words, args.grounder, start)
     result["config"] = {**vars(args), "cpu": cpu_model(), "torch_threads": 1,
                         "wall_s": round(time.perf_counter() - t0, 1)}  # fmt: skip
     keys = ("no_match_detected", "ambiguous_detected", "false_refusal", "valid_right",
-            "quantity_right", "ground_ms")  # fmt: skip
-    print(f"{'split':<10}{'n valid':>8}{'n no-match':>11}{'n ambig.':>9}")
+            "quantity_right", "spatial_right", "ground_ms")  # fmt: skip
+    print(f"{'split':<10}{'n valid':>8}{'n no-match':>11}{'n ambig.':>9}{'n spatial':>10}")
     n = result["n"]
     print(f"{'held-out' if not args.training_words else 'training':<10}"
-          f"{n['valid']:>8}{n['no_match']:>11}{n['ambiguous']:>9}")  # fmt: skip
+          f"{n['valid']:>8}{n['no_match']:>11}{n['ambiguous']:>9}{n['spatial']:>10}")  # fmt: skip
     for sub in ("pick", "pour"):
         print(f"  {sub}: no-match {result[f'no_match_detected_{sub}']:.3f}, ambiguous "
               f"{result[f'ambiguous_detected_{sub}']:.3f}, false refusal "

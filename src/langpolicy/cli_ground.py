@@ -57,10 +57,14 @@ def cmd_grounder_train(args: argparse.Namespace) -> int:
     from langpolicy.grounding.train import GrounderTrainConfig, train_grounder
 
     cfg = GrounderTrainConfig(
-        sentences=args.sentences, epochs=args.epochs, seed=args.seed, hidden=args.hidden
+        sentences=args.sentences,
+        epochs=args.epochs,
+        seed=args.seed,
+        hidden=args.hidden,
+        members=args.members,
     )
     record = train_grounder(cfg, args.out, progress=not args.no_progress)
-    print(json.dumps({k: record[k] for k in ("best_epoch", "val_accuracy", "train_s")}, indent=2))
+    print(json.dumps({k: record[k] for k in ("val_accuracy", "seconds")}, indent=2))
     return 0
 
 
@@ -111,6 +115,7 @@ def add_ground_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
     q.add_argument("--sentences", type=int, default=24_000)
     q.add_argument("--epochs", type=int, default=6)
     q.add_argument("--hidden", type=int, default=64)
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--seed", type=int, default=0, help="member m draws with seed + m")
+    q.add_argument("--members", type=int, default=4, help="parsers in the ensemble")
     q.add_argument("--no-progress", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_grounder_train)

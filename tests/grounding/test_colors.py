@@ -6,7 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from langpolicy.grounding.colors import ACHROMATIC_CHROMA, srgb_to_lab, tabletop_color
+from langpolicy.grounding import colors
+from langpolicy.grounding.colors import (
+    ACHROMATIC_CHROMA,
+    NEAR_DE,
+    srgb_to_lab,
+    tabletop_color,
+    tabletop_colors,
+)
+from langpolicy.sim.objects import COLOR_RGBA
 
 
 def test_srgb_to_lab_matches_the_textbook_values() -> None:
@@ -52,3 +60,34 @@ def test_achromatic_colours_are_other_on_both_sides_of_the_chroma_edge() -> None
 def test_a_word_that_is_no_colour_name_gives_none() -> None:
     assert tabletop_color("cup") is None
     assert tabletop_color("please") is None
+
+
+def test_a_colour_between_two_tabletop_colours_names_both_nearest_first() -> None:
+    # xkcd salmon #ff796c: 33.1 dE from the table's red, 47.8 from its pink, 75.9 from its
+    # yellow; lime: 41.9 from green, 49.9 from yellow; navy #01153e: 71.3 from blue, the
+    # nearest, so it names blue alone
+    assert NEAR_DE == 50.0
+    assert tabletop_colors("salmon") == ("red", "pink")
+    assert tabletop_colors("lime") == ("green", "yellow")
+    assert tabletop_colors("navy") == ("blue",)
+    assert tabletop_colors("scarlet") == ("red",)
+    assert tabletop_colors("grey") == ("other",)
+    assert tabletop_colors("please") is None
+    assert tabletop_color("salmon") == "red"  # the nearest
+
+
+def test_near_de_on_both_sides_of_its_edge(monkeypatch: pytest.MonkeyPatch) -> None:
+    # a colour half way (in sRGB) between the table's red and pink
+    red, pink = np.array(COLOR_RGBA["red"][:3]), np.array(COLOR_RGBA["pink"][:3])
+    mid = (red + pink) / 2
+    monkeypatch.setattr(colors, "color_names", lambda: {"between": tuple(mid)})
+    lab = srgb_to_lab(mid)
+    d_red = float(np.linalg.norm(lab - srgb_to_lab(red)))
+    d_pink = float(np.linalg.norm(lab - srgb_to_lab(pink)))
+    near, far = sorted([("red", d_red), ("pink", d_pink)], key=lambda kv: kv[1])
+    monkeypatch.setattr(colors, "NEAR_DE", far[1])  # at the edge: both
+    assert tabletop_colors("between") == (near[0], far[0])
+    monkeypatch.setattr(colors, "NEAR_DE", far[1] - 1e-6)  # just inside: the nearer alone
+    assert tabletop_colors("between") == (near[0],)
+    monkeypatch.setattr(colors, "NEAR_DE", near[1] - 1e-6)  # none that near: the nearest
+    assert tabletop_colors("between") == (near[0],)

@@ -17,6 +17,7 @@ from langpolicy.grounding.resolve import (
     fit,
     ground,
     seen_from_slots,
+    with_position,
 )
 from langpolicy.lang.slots import SLOT_VALUES
 from langpolicy.sim.objects import object_class
@@ -82,14 +83,31 @@ def test_a_colour_of_no_tabletop_object_is_named_by_the_word_used() -> None:
 
 
 def test_a_colour_word_the_parser_never_saw_is_named_by_that_word() -> None:
-    # the colour survey reads "salmon" as the table's red (grounding.colors); asking about
-    # it says the person's word, not "red"
-    b = belief("pour it into the salmon bowl", kind="bowl", color="red")
-    salmon = SlotBelief(b.text, b.probs, {**b.words, "color": "salmon"}, "salmon")
-    g = ground(salmon, "pour", seen("cup-red", "bowl-small-round-pink", "bowl-small-round-green"))
+    # the colour survey reads "salmon" as the table's red or pink (grounding.colors); asking
+    # about it says the person's word, not "red"
+    b = belief("pour it into the salmon bowl", kind="bowl", color={"red": 0.5, "pink": 0.5})
+    salmon = SlotBelief(b.text, b.probs, {**b.words, "color": "salmon"}, "salmon", ("red", "pink"))
+    g = ground(salmon, "pour", seen("cup-red", "bowl-small-round-yellow", "bowl-large-round-green"))
     assert g.status == "no_match"
-    assert g.message.startswith("I see no salmon bowl. On the table: a small pink round bowl")
+    assert g.message.startswith("I see no salmon bowl. On the table: a small yellow round bowl")
+
+
+def test_a_colour_word_between_two_colours_fits_either_and_asks_when_both_are_there() -> None:
+    b = belief("pour it into the salmon bowl", kind="bowl", color={"red": 0.5, "pink": 0.5})
+    salmon = SlotBelief(b.text, b.probs, {**b.words, "color": "salmon"}, "salmon", ("red", "pink"))
+    # fit: kind 1 * colour 1 (pink is one of the two) * size, shape "none" 1
+    assert fit(salmon, object_class("bowl-small-round-pink")) == pytest.approx(1.0)
+    assert fit(salmon, object_class("bowl-small-round-green")) == 0.0
+    g = ground(salmon, "pour", seen("cup-red", "bowl-small-round-pink", "bowl-small-round-green"))
+    assert (g.status, g.target) == ("ok", "bowl-small-round-pink")
     g = ground(salmon, "pour", seen("cup-red", "bowl-small-round-pink", "bowl-small-round-red"))
+    assert (g.status, set(g.matches)) == (
+        "ambiguous", {"bowl-small-round-pink", "bowl-small-round-red"}
+    )  # fmt: skip
+    assert g.message == "Which bowl do you mean, the pink one or the red one?"
+    # a word of one colour only ("maroon": red) still picks the red bowl of the two
+    maroon = SlotBelief(b.text, b.probs, {**b.words, "color": "maroon"}, "maroon", ("red",))
+    g = ground(maroon, "pour", seen("cup-red", "bowl-small-round-pink", "bowl-small-round-red"))
     assert (g.status, g.target) == ("ok", "bowl-small-round-red")
 
 
@@ -191,7 +209,7 @@ def test_the_json_answer_holds_every_field_rounded_to_four_places() -> None:
         "fits": {"cup-red": 1.0, "cup-blue": 1.0},
         "choices": [{"id": c, "phrase": p} for c, p in g.choices],
         "slots": {"kind": "cup", "color": "none", "size": "none", "shape": "none",
-                  "quantity": "none"},
+                  "quantity": "none", "position": "none"},
     }  # fmt: skip
     assert g.to_json()["attention"] == {}
     assert g.belief is b and g.ok is False
@@ -243,3 +261,63 @@ def test_seen_objects_sit_at_their_boxs_horizontal_centre_and_the_last_class_is_
         seen_from_slots(("x",) * 6, features, mask[:5])
     with pytest.raises(InvalidInputError):
         seen_from_slots(("x",) * 6, features[:, :, None], mask)
+
+
+def xs(*placed: tuple[str, float]) -> list[Seen]:
+    """Objects at image positions x (0 left, 1 right)."""
+    return [Seen(i, object_class(i), x) for i, x in placed]
+
+
+THREE_CUPS = xs(
+    ("cup-red", 0.7), ("cup-blue", 0.2), ("cup-green", 0.45), ("bowl-small-round-red", 0.9)
+)
+
+
+@pytest.mark.parametrize(
+    ("position", "target"),
+    [("left", "cup-blue"), ("right", "cup-red"), ("middle", "cup-green")],
+)
+def test_a_position_picks_the_object_standing_there(position: str, target: str) -> None:
+    g = ground(belief("grab the cup", kind="cup", position=position), "pick", THREE_CUPS)
+    assert (g.status, g.target) == ("ok", target)
+    # the policy reads the target's features, not where it stands
+    assert g.instruction == f"grab the {target.removeprefix('cup-')} cup"
+
+
+def test_a_position_is_relative_to_the_objects_the_rest_of_the_sentence_fits() -> None:
+    # two pink bowls and a green one further left: "the pink bowl on the left" is the left
+    # one of the two pink bowls, not the green one
+    scene = xs(("cup-red", 0.5), ("bowl-small-round-green", 0.1),
+               ("bowl-small-round-pink", 0.4), ("bowl-large-square-pink", 0.8))  # fmt: skip
+    g = ground(belief(kind="bowl", color="pink", position="left"), "pour", scene)
+    assert (g.status, g.target) == ("ok", "bowl-small-round-pink")
+    g = ground(belief(kind="bowl", position="left"), "pour", scene)
+    assert (g.status, g.target) == ("ok", "bowl-small-round-green")
+
+
+def test_the_middle_of_two_is_none_and_is_said_so() -> None:
+    two = xs(("cup-red", 0.3), ("cup-blue", 0.6))
+    g = ground(belief(kind="cup", position="middle"), "pick", two)
+    assert g.status == "no_match"
+    assert g.message == "I see no cup in the middle. On the table: a red cup and a blue cup."
+
+
+def test_position_agreement_is_the_probability_of_each_reading() -> None:
+    # p(left) 0.6, p(none) 0.3, p(right) 0.1 over three cups: the leftmost agrees with
+    # "left" and "none" (0.9), the rightmost with "right" and "none" (0.4), the inner one
+    # with "none" alone (0.3)
+    b = belief(kind="cup", position={"left": 0.6, "none": 0.3, "right": 0.1})
+    fits = with_position(b, sorted(THREE_CUPS[:3], key=lambda s: s.x), {"cup-blue": 1.0,
+                         "cup-green": 1.0, "cup-red": 1.0})  # fmt: skip
+    assert fits == pytest.approx({"cup-blue": 0.9, "cup-green": 0.3, "cup-red": 0.4})
+
+
+def test_an_object_below_the_winner_floor_is_no_rival_for_the_position() -> None:
+    # the blue cup fits at WINNER_FLOOR (a rival) or just below it (not one): the red cup
+    # is then the leftmost of the rivals or not
+    b = belief(kind="cup", position="left")
+    order = xs(("cup-blue", 0.1), ("cup-red", 0.5))
+    at = with_position(b, order, {"cup-blue": WINNER_FLOOR, "cup-red": 1.0})
+    below = with_position(b, order, {"cup-blue": WINNER_FLOOR - 1e-9, "cup-red": 1.0})
+    assert at["cup-red"] == 0.0
+    assert below["cup-red"] == 1.0

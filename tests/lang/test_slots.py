@@ -10,8 +10,11 @@ from langpolicy.errors import InvalidInputError
 from langpolicy.lang.slots import (
     OTHER_COLORS,
     PARSER_WORDS,
+    POSITION_VALIDATION,
+    POSITION_WORDS,
     SLOT_VALUES,
     VALIDATION_WORDS,
+    _with_position,
     sample_reference,
 )
 from langpolicy.lang.vocabulary import COLOR_WORDS, HELDOUT_WORDS
@@ -82,3 +85,38 @@ def test_validation_references_use_validation_words_for_the_slots_they_label() -
 def test_an_unknown_subtask_is_refused() -> None:
     with pytest.raises(InvalidInputError, match="valid: 'pick', 'pour'"):
         sample_reference(np.random.default_rng(0), "push")  # type: ignore[arg-type]
+
+
+def test_a_labelled_position_is_said_by_its_words_and_held_out_ones_stay_held_out() -> None:
+    rng = np.random.default_rng(6)
+    counts = {"train": 0, "heldout": 0}
+    for i in range(900):
+        split = ("train", "heldout", "validation")[i % 3]
+        ref = sample_reference(rng, ("pick", "pour")[i % 2], heldout=split == "heldout",
+                               validation=split == "validation")  # fmt: skip
+        value = ref.labels["position"]
+        every = {v: (*c.words, *c.heldout_words, *POSITION_VALIDATION[v])
+                 for v, c in POSITION_WORDS.items()}  # fmt: skip
+        if value == "none":
+            # position words appear only as a position; bare "left" / "right" also mean
+            # other things ("until nothing is left"), which the parser reads in context
+            others = [w for ws in every.values() for w in ws if w not in ("left", "right")]
+            assert not any(_has(ref.text, w) for w in others), ref.text
+            continue
+        said = {"train": POSITION_WORDS[value].words,
+                "heldout": POSITION_WORDS[value].heldout_words,
+                "validation": POSITION_VALIDATION[value]}[split]  # fmt: skip
+        assert any(_has(ref.text, w) for w in said), (split, value, ref.text)
+        if split == "train":
+            assert not any(_has(ref.text, w) for w in POSITION_WORDS[value].heldout_words)
+        counts[split] = counts.get(split, 0) + 1
+    # about P_POSITION = 0.2 of the 300 references of each split say a position
+    assert 30 <= counts["train"] <= 90 and 30 <= counts["heldout"] <= 90
+
+
+def test_a_position_word_goes_before_the_noun_a_position_phrase_after_it() -> None:
+    assert _with_position("the red cup", "leftmost") == "the leftmost red cup"
+    assert _with_position("the red cup", "on the left") == "the red cup on the left"
+    assert _with_position("the bowl that is red", "in the middle") == (
+        "the bowl that is red in the middle"
+    )

@@ -11,7 +11,8 @@ attends over the token states and classifies the pooled vector:
     p_k     = softmax(W_k relu(V_k sum_j alpha_kj h_j))   over SLOT_VALUES[k]
 
 About 0.2 M parameters on top of the frozen encoder; trained on `lang.slots` references
-(`langpolicy grounder train`), shipped as `assets/grounder.safetensors`.
+(`langpolicy grounder train`); four of them, from four seeds, average their readings
+(`ParserEnsemble`), shipped as `assets/grounder.safetensors`.
 """
 
 from __future__ import annotations
@@ -27,14 +28,15 @@ import torch
 from torch import nn
 
 from langpolicy.errors import CheckpointError, InvalidInputError
-from langpolicy.grounding.colors import tabletop_color
+from langpolicy.grounding.colors import tabletop_colors
 from langpolicy.lang.encoders import MINILM_DIM, minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS
 from langpolicy.lang.tokenize import check_sentence, tokenize
 from langpolicy.shipped import SHIPPED_GROUNDER
 from langpolicy.weights import load_weights, read_meta, save_weights
 
-GROUNDER_VERSION: Final[int] = 1
+GROUNDER_VERSION: Final[int] = 2
+"""2: a position slot ("the cup on the left") and an ensemble of parsers."""
 ENCODER_LAYER: Final[int] = 1
 """Which MiniLM layer the parser reads. Over 600 references made only of held-out words
 (docs/grounding.md), a parser on layer 1 read the quantity right in 0.995 of them, one on
@@ -52,7 +54,11 @@ class SlotBelief:
     words: Mapping[str, str]
     color_word: str | None = None
     """A colour name with a word the parser never saw ("salmon"): the colour slot then holds
-    the tabletop colour it looks like (`grounding.colors`), and messages use the word."""
+    the tabletop colours it looks like (`grounding.colors`), and messages use the word."""
+    color_values: tuple[str, ...] = ()
+    """The tabletop colours `color_word` names, nearest first (("red", "pink") for
+    "salmon"); an object of any of them agrees with the colour slot. Empty when the
+    parser read the colour itself."""
 
     def value(self, slot: str) -> str:
         """The most probable value of `slot`."""
@@ -98,12 +104,42 @@ class SlotParser(nn.Module):
         return logits, alpha
 
 
+class ParserEnsemble(nn.Module):
+    """Slot parsers trained from different seeds (their own corpora and initialisations);
+    their slot distributions are averaged:
+
+        p_k = 1/M sum_m softmax(logits_k^m)
+
+    Returns log p_k as the logits (so softmax and argmax downstream read the average) and
+    the members' mean attention. A parser alone reads words it never saw by the luck of its
+    seed: over four seeds, every slot right on validation words in 0.37-0.51 of references,
+    the four together 0.50 (docs/grounding.md)."""
+
+    def __init__(self, members: int = 1, hidden: int = 64) -> None:
+        super().__init__()
+        if members < 1:
+            raise InvalidInputError(f"an ensemble needs at least one member, got {members}")
+        self.hidden = hidden
+        self.members = nn.ModuleList(SlotParser(hidden) for _ in range(members))
+
+    def forward(
+        self, states: torch.Tensor, mask: torch.Tensor
+    ) -> tuple[list[torch.Tensor], torch.Tensor]:
+        outs = [m(states, mask) for m in self.members]
+        probs = [
+            torch.stack([torch.softmax(o[0][k], dim=-1) for o in outs]).mean(0)
+            for k in range(len(SLOTS))
+        ]
+        alpha = torch.stack([o[1] for o in outs]).mean(0)
+        return [torch.log(p.clamp_min(1e-12)) for p in probs], alpha
+
+
 class Grounder:
     """The parser with its encoder: sentences in, `SlotBelief`s out."""
 
     def __init__(
         self,
-        net: SlotParser,
+        net: SlotParser | ParserEnsemble,
         info: Mapping[str, Any] | None = None,
         vocabulary: frozenset[str] = frozenset(),
     ) -> None:
@@ -133,16 +169,18 @@ class Grounder:
             }
             words = {k: _word_at(tokens[i], alpha[i, j].numpy()) for j, k in enumerate(SLOTS)}
             seen_color = self._unknown_color(text)
-            if seen_color is not None:
-                name, value = seen_color
-                p["color"] = {v: float(v == value) for v in SLOT_VALUES["color"]}
-                words["color"] = name
-            out.append(SlotBelief(text, p, words, seen_color[0] if seen_color else None))
+            if seen_color is None:
+                out.append(SlotBelief(text, p, words))
+                continue
+            name, values = seen_color
+            p["color"] = {v: float(v in values) / len(values) for v in SLOT_VALUES["color"]}
+            words["color"] = name
+            out.append(SlotBelief(text, p, words, name, values))
         return out
 
-    def _unknown_color(self, text: str) -> tuple[str, str] | None:
+    def _unknown_color(self, text: str) -> tuple[str, tuple[str, ...]] | None:
         """The first colour name (one or two words) in `text` that has a word the parser
-        never saw, with the tabletop colour it looks like."""
+        never saw, with the tabletop colours it looks like."""
         if not self.vocabulary:
             return None
         words = tokenize(text, max_words=10**6)
@@ -150,9 +188,9 @@ class Grounder:
             if word in self.vocabulary:
                 continue
             for name in (" ".join(words[j - 1 : j + 1]), " ".join(words[j : j + 2]), word):
-                value = tabletop_color(name) if name else None
-                if value is not None:
-                    return name, value
+                values = tabletop_colors(name) if name else None
+                if values is not None:
+                    return name, values
         return None
 
 
@@ -177,13 +215,14 @@ def _word_at(tokens: list[str], weights: np.ndarray) -> str:
 
 
 def save_grounder(
-    net: SlotParser, path: str | Path, info: Mapping[str, Any], vocabulary: frozenset[str]
+    net: ParserEnsemble, path: str | Path, info: Mapping[str, Any], vocabulary: frozenset[str]
 ) -> None:
-    """Write the parser's weights with a header that rebuilds it (atomic)."""
+    """Write the parsers' weights with a header that rebuilds them (atomic)."""
     meta = {
         "vocabulary": json.dumps(sorted(vocabulary)),
         "grounder_version": str(GROUNDER_VERSION),
         "hidden": str(net.hidden),
+        "members": str(len(net.members)),
         "slots": json.dumps({k: list(v) for k, v in SLOT_VALUES.items()}),
         "info": json.dumps(dict(info)),
     }
@@ -209,7 +248,7 @@ def load_grounder(path: str | Path | None = None) -> Grounder:
     slots = json.loads(meta.get("slots", "{}"))
     if slots != {k: list(v) for k, v in SLOT_VALUES.items()}:
         raise CheckpointError(f"{p} was trained for other slot values: {slots}")
-    net = SlotParser(int(meta["hidden"]))
+    net = ParserEnsemble(int(meta.get("members", "1")), int(meta["hidden"]))
     load_weights(net, p, "grounder")
     vocabulary = frozenset(json.loads(meta.get("vocabulary", "[]")))
     grounder = Grounder(net, json.loads(meta.get("info", "{}")), vocabulary)

@@ -5,7 +5,9 @@ object is the probability that every slot the sentence fills agrees with it:
 
     fit(o) = P(kind in {kind(o), none}) * prod_f P(f in {f(o), none})   f = color, size, shape
 
-(a feature the object lacks, such as a cup's size, agrees with any tabletop value). Only
+(a feature the object lacks, such as a cup's size, agrees with any tabletop value; a
+colour word the parser never saw agrees with each tabletop colour it looks like,
+`SlotBelief.color_values`). Only
 objects the sub-task can act on compete: cups for a pick, bowls for a pour. An object fits
 when fit(o) >= FIT_THRESHOLD. When none does, a clear winner is still taken: the best
 object, if its fit reaches `WINNER_FLOOR` and every other's is at most `WINNER_RATIO` of it,
@@ -13,6 +15,8 @@ since then the sentence can only be about that one, and the doubt lies in words 
 reads poorly ("the basin that is circular
 should receive a dash": the colour slot spread over five values, the one round bowl at
 0.39, the square ones at 0). None fits: "no_match"; several: "ambiguous"; one: "ok".
+Where an object stands ("the cup on the left") is relative to the others the sentence fits
+(`with_position`).
 """
 
 from __future__ import annotations
@@ -41,6 +45,12 @@ object's fit <= WINNER_RATIO times its own. Chosen among four settings (none; 0.
 KIND_OF: Final[dict[str, str]] = {"pick": "cup", "pour": "bowl"}
 """The kind of object each sub-task acts on."""
 STATUSES: Final[tuple[str, ...]] = ("ok", "no_match", "ambiguous")
+POSITION_PHRASE: Final[dict[str, str]] = {
+    "left": "on the left",
+    "right": "on the right",
+    "middle": "in the middle",
+}
+"""How messages say the position a sentence asked for: "I see no cup in the middle"."""
 INSTRUCTION_QUANTITY: Final[dict[str, str]] = {"some": "some", "all": "everything"}
 """The training words the instruction uses for each quantity."""
 
@@ -121,7 +131,9 @@ def fit(belief: SlotBelief, cls: ObjectClass) -> float:
     total = p["kind"][cls.kind] + p["kind"]["none"]
     for f in FEATURES:
         value = cls.features()[f]
-        if value is None:
+        if f == "color" and belief.color_values:  # a colour word read by the survey
+            total *= float(value in belief.color_values)
+        elif value is None:
             total *= 1.0 - p[f].get("other", 0.0)
         else:
             total *= p[f][value] + p[f]["none"]
@@ -134,7 +146,7 @@ def ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
         raise unknown("sub-task", subtask, SUBTASKS)
     kind = KIND_OF[subtask]
     mine = sorted((s for s in seen if s.cls.kind == kind), key=lambda s: s.x)
-    fits = {s.id: fit(belief, s.cls) for s in mine}
+    fits = with_position(belief, mine, {s.id: fit(belief, s.cls) for s in mine})
     matches = _matches(fits)
     quantity = _quantity(belief) if subtask == "pour" else None
     if len(matches) == 1:
@@ -159,6 +171,29 @@ def ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
         belief.text, subtask, "ambiguous", None, matches, fits, quantity, message, None,
         choices, belief,
     )  # fmt: skip
+
+
+def with_position(
+    belief: SlotBelief, mine: Sequence[Seen], fits: dict[str, float]
+) -> dict[str, float]:
+    """The fits times the agreement of the position slot. Position is relative to the
+    objects the rest of the sentence fits (fit >= WINNER_FLOOR), ordered left to right in
+    the camera image: "left" agrees with the leftmost of them, "right" with the rightmost,
+    "middle" with any between the two (so with none of two):
+
+        P(position agrees | o) = p_none + p_left [o first] + p_right [o last]
+                                 + p_middle [o neither]        (`mine` sorted by x)
+    """
+    p = belief.probs["position"]
+    if p["none"] >= 1.0:
+        return fits
+    out = {}
+    for s in mine:
+        rivals = [r.id for r in mine if r.id == s.id or fits[r.id] >= WINNER_FLOOR]
+        first, last = rivals[0] == s.id, rivals[-1] == s.id
+        agree = p["none"] + p["left"] * first + p["right"] * last
+        out[s.id] = fits[s.id] * (agree + p["middle"] * (not first and not last))
+    return out
 
 
 def _matches(fits: dict[str, float]) -> tuple[str, ...]:
@@ -224,7 +259,8 @@ def _asked(belief: SlotBelief, kind: str) -> str:
         noun = belief.words["kind"]
     elif noun == "none":
         noun = kind
-    return " ".join([*words, noun])
+    where = POSITION_PHRASE.get(belief.value("position"))
+    return " ".join([*words, noun, *([where] if where else [])])
 
 
 def _no_match_message(belief: SlotBelief, subtask: str, mine: Sequence[Seen]) -> str:

@@ -1,7 +1,8 @@
 """What a sentence says about its object and amount, as slots; a labelled corpus to learn them.
 
-A user's sentence constrains the object it refers to by up to four slots (kind, color,
-size, shape) and, for a pour, says how much (quantity). Every slot has the values the
+A user's sentence constrains the object it refers to by up to five slots (kind, color,
+size, shape, and where it stands among the others: position) and, for a pour, says how
+much (quantity). Every slot has the values the
 tabletop can show, plus "none" (the sentence does not say) and, for color and kind,
 "other" (it names something the tabletop never holds: a purple cup, a spoon). Matching
 the slots against the objects on the table is exact logic (`langpolicy.grounding`); only
@@ -56,10 +57,13 @@ SLOT_VALUES: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
         "size": ("large", "small", "none"),
         "shape": ("round", "square", "none"),
         "quantity": ("some", "all", "none"),
+        "position": ("left", "right", "middle", "none"),
     }
 )
 """Slot -> its values; "none": the sentence does not say; "other": it names a value that no
-object of the tabletop has."""
+object of the tabletop has. "position" is relative: the leftmost, rightmost or an inner
+one of the objects the rest of the sentence fits, left and right as the camera sees them
+(`grounding.resolve`)."""
 SLOTS: Final[tuple[str, ...]] = tuple(SLOT_VALUES)
 
 # --- words only the parser's corpus uses ----------------------------------------------------
@@ -141,6 +145,32 @@ VALIDATION_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
 corpus, never among the held-out words. Classes without any (the colours, read by the
 colour survey when unknown; the verbs, which fill no slot) keep their training words."""
 
+POSITION_WORDS: Final[Mapping[str, SynonymClass]] = MappingProxyType(
+    {
+        "left": SynonymClass(
+            "left",
+            ("left", "leftmost", "on the left", "to the left", "on the left side", "at the left"),
+            "on the far left",
+        ),
+        "right": SynonymClass(
+            "right",
+            ("right", "rightmost", "on the right", "to the right", "on the right side"),
+            "on the far right",
+        ),
+        "middle": SynonymClass(
+            "middle",
+            ("middle", "center", "centre", "in the middle", "in the center", "in the centre"),
+            "central",
+        ),
+    }
+)
+"""Where the object stands, as a prefix adjective ("the left cup") or a phrase after the
+noun ("the cup on the left"): a phrase of several words follows the noun, one word
+precedes it."""
+POSITION_VALIDATION: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
+    {"left": ("at the left end",), "right": ("at the right end",), "middle": ("in between",)}
+)
+
 EXTRA_PICK: Final[tuple[Template, ...]] = tuple(
     Template(t)
     for t in (
@@ -153,8 +183,11 @@ EXTRA_PICK: Final[tuple[Template, ...]] = tuple(
         "find {cup_phrase} and {verb} it",
         "{verb} {cup_phrase} off the table",
         "could you {verb} {cup_phrase} for me please",
+        "{verb} {cup_phrase} right away",
+        "right now i need you to {verb} {cup_phrase}",
     )
 )
+"""The last two use "right" in another sense than a position, as people do."""
 EXTRA_POUR_ALL: Final[tuple[Template, ...]] = tuple(
     Template(t, ("all",))
     for t in (
@@ -162,6 +195,7 @@ EXTRA_POUR_ALL: Final[tuple[Template, ...]] = tuple(
         "empty it into {bowl_phrase}",
         "empty it in {bowl_phrase}",
         "{verb} {quantity} into {bowl_phrase} until nothing is left",
+        "{verb} what is left into {bowl_phrase}",
     )
 )
 """Structures whose words say "all" by themselves ("empty the cup")."""
@@ -173,6 +207,7 @@ EXTRA_POUR: Final[tuple[Template, ...]] = tuple(
         "{verb} {quantity} over {bowl_phrase}",
         "now {verb} {quantity} in {bowl_phrase} please",
         "i want {quantity} in {bowl_phrase}",
+        "{verb} {quantity} into {bowl_phrase} right now",
     )
 )
 
@@ -262,6 +297,10 @@ def sample_reference(
     pronoun = kind == "none" and not feats and rng.random() < 0.5
     pattern: PhrasePattern = "adjective" if not feats or rng.random() < 0.7 else "relative"
     phrase = "it" if pronoun else noun_phrase(pattern, noun, **feats)
+    labels["position"] = "none"
+    if not pronoun and rng.random() < P_POSITION:
+        labels["position"] = _draw(rng, SLOT_VALUES["position"][:-1])
+        phrase = _with_position(phrase, _draw(rng, _position_words(labels["position"], split)))
     if subtask == "pick":
         template = _draw_template(rng, (*PICK_TEMPLATES, *EXTRA_PICK))
         fills = {"verb": _draw(rng, _words(PICK_VERBS, PARSER_WORDS["pick verb"], split))}
@@ -278,6 +317,24 @@ def sample_reference(
         }
     text = template.render(fills)
     return Reference(_surface(rng, text), subtask, MappingProxyType(labels))
+
+
+P_POSITION: Final[float] = 0.2
+"""The share of references that say where their object stands."""
+
+
+def _position_words(value: str, split: Split) -> tuple[str, ...]:
+    if split == "validation":
+        return POSITION_VALIDATION[value]
+    return _words(POSITION_WORDS[value], (), split)
+
+
+def _with_position(phrase: str, words: str) -> str:
+    """ "the red cup" + "left" -> "the left red cup"; + "on the left" -> "the red cup on the
+    left" (after a relative clause too: "the bowl that is red on the left")."""
+    if " " in words:
+        return f"{phrase} {words}"
+    return phrase.replace("the ", f"the {words} ", 1)
 
 
 def _draw_template(rng: np.random.Generator, templates: tuple[Template, ...]) -> Template:
