@@ -149,12 +149,31 @@ POSITION_WORDS: Final[Mapping[str, SynonymClass]] = MappingProxyType(
     {
         "left": SynonymClass(
             "left",
-            ("left", "leftmost", "on the left", "to the left", "on the left side", "at the left"),
+            (
+                "left",
+                "leftmost",
+                "on the left",
+                "to the left",
+                "on the left side",
+                "at the left",
+                "on the very left",
+                "all the way to the left",
+                "on the extreme left",
+            ),
             "on the far left",
         ),
         "right": SynonymClass(
             "right",
-            ("right", "rightmost", "on the right", "to the right", "on the right side"),
+            (
+                "right",
+                "rightmost",
+                "on the right",
+                "to the right",
+                "on the right side",
+                "on the very right",
+                "all the way to the right",
+                "on the extreme right",
+            ),
             "on the far right",
         ),
         "middle": SynonymClass(
@@ -166,7 +185,8 @@ POSITION_WORDS: Final[Mapping[str, SynonymClass]] = MappingProxyType(
 )
 """Where the object stands, as a prefix adjective ("the left cup") or a phrase after the
 noun ("the cup on the left"): a phrase of several words follows the noun, one word
-precedes it."""
+precedes it. People strengthen the phrase ("on the very left", "all the way to the
+left"); the held-out phrases do so with a word the corpus never has ("far")."""
 POSITION_VALIDATION: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
     {"left": ("at the left end",), "right": ("at the right end",), "middle": ("in between",)}
 )
