@@ -17,6 +17,7 @@ from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.grounding.parser import (
     GROUNDER_VERSION,
     Grounder,
+    ParserEnsemble,
     SlotBelief,
     SlotParser,
     _word_at,
@@ -34,6 +35,13 @@ def _net(hidden: int = 5, seed: int = 0) -> SlotParser:
         for p in net.parameters():
             p.add_(torch.randn_like(p) * 0.3)
     return net.eval()
+
+
+def _ensemble(hidden: int = 5, seed: int = 0) -> ParserEnsemble:
+    """One-member ensemble holding `_net(hidden, seed)` (what a grounder file holds)."""
+    ens = ParserEnsemble(1, hidden)
+    ens.members[0].load_state_dict(_net(hidden, seed).state_dict())
+    return ens.eval()
 
 
 def _reference_forward(
@@ -146,23 +154,25 @@ def test_the_shipped_grounder_reads_plain_sentences(shipped: Grounder) -> None:
 
 
 @pytest.mark.parametrize(
-    ("text", "name", "value"),
+    ("text", "name", "values"),
     [
-        ("grab the salmon cup", "salmon", "red"),  # xkcd salmon (1.0, 0.47, 0.42)
+        ("grab the salmon cup", "salmon", ("red", "pink")),  # xkcd salmon (1.0, 0.47, 0.42)
         # the pair with the word before ("dark" is known): xkcd dark taupe is pinkish,
         # taupe alone yellowish
-        ("grab the dark taupe cup", "dark taupe", "pink"),
+        ("grab the dark taupe cup", "dark taupe", ("pink",)),
         # the pair with the word after ("cloudy" alone is no colour): a greyish blue
-        ("grab the cloudy blue cup", "cloudy blue", "other"),
+        ("grab the cloudy blue cup", "cloudy blue", ("other",)),
     ],
 )
 def test_a_colour_word_the_parser_never_saw_is_read_by_how_it_looks(
-    shipped: Grounder, text: str, name: str, value: str
+    shipped: Grounder, text: str, name: str, values: tuple[str, ...]
 ) -> None:
     assert not {"salmon", "taupe", "cloudy"} & shipped.vocabulary  # unseen in training
     belief = shipped.parse(text)
     assert belief.color_word == name and belief.words["color"] == name
-    assert belief.probs["color"] == {v: float(v == value) for v in SLOT_VALUES["color"]}
+    assert belief.color_values == values  # every tabletop colour the name names, spread evenly
+    share = 1.0 / len(values)
+    assert belief.probs["color"] == {v: share * (v in values) for v in SLOT_VALUES["color"]}
 
 
 def test_a_known_colour_word_is_left_to_the_parser(shipped: Grounder) -> None:
@@ -189,7 +199,7 @@ def test_an_unknown_word_that_is_no_colour_leaves_the_colour_to_the_parser(
 def test_an_unknown_colour_first_in_the_sentence_is_read_alone(shipped: Grounder) -> None:
     # no word before it: the pair before is empty and skipped, the pair after is no colour
     belief = shipped.parse("salmon cup please")
-    assert belief.color_word == "salmon" and belief.probs["color"]["red"] == 1.0
+    assert belief.color_word == "salmon" and belief.probs["color"]["red"] == 0.5
 
 
 def test_a_sentence_with_no_word_kept_is_refused(shipped: Grounder) -> None:
@@ -198,7 +208,7 @@ def test_a_sentence_with_no_word_kept_is_refused(shipped: Grounder) -> None:
 
 
 def test_a_saved_grounder_loads_back_with_its_weights_info_and_vocabulary(tmp_path: Path) -> None:
-    net = _net(hidden=6, seed=1)
+    net = _ensemble(hidden=6, seed=1)
     path = tmp_path / "g.safetensors"
     save_grounder(net, path, {"epochs": 2}, frozenset({"mug", "cup"}))
     g = load_grounder(path)
@@ -207,7 +217,7 @@ def test_a_saved_grounder_loads_back_with_its_weights_info_and_vocabulary(tmp_pa
         assert torch.equal(a, b), name
     assert not g.net.training
     assert load_grounder(path) is g  # cached while the file is unchanged
-    save_grounder(_net(hidden=6, seed=2), path, {"epochs": 3}, frozenset({"cup"}))
+    save_grounder(_ensemble(hidden=6, seed=2), path, {"epochs": 3}, frozenset({"cup"}))
     os.utime(path, ns=(1, 1))  # another mtime, whatever the clock's resolution
     again = load_grounder(path)
     assert again is not g and again.info == {"epochs": 3} and again.vocabulary == {"cup"}
@@ -226,10 +236,10 @@ def _meta(version: str, slots: dict[str, list[str]] | None = None) -> dict[str, 
 @pytest.mark.parametrize("delta", [-1, 1])
 def test_a_grounder_of_another_version_is_refused(tmp_path: Path, delta: int) -> None:
     path = tmp_path / "g.safetensors"
-    save_weights(path, _net(), _meta(str(GROUNDER_VERSION + delta)))
+    save_weights(path, _ensemble(), _meta(str(GROUNDER_VERSION + delta)))
     with pytest.raises(CheckpointError, match=f"grounder version '{GROUNDER_VERSION + delta}'"):
         load_grounder(path)
-    save_weights(path, _net(), _meta(str(GROUNDER_VERSION)))
+    save_weights(path, _ensemble(), _meta(str(GROUNDER_VERSION)))
     os.utime(path, ns=(2, 2))
     assert load_grounder(path).info == {}  # the same file with this version loads
 
@@ -237,14 +247,14 @@ def test_a_grounder_of_another_version_is_refused(tmp_path: Path, delta: int) ->
 def test_a_grounder_trained_for_other_slot_values_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "g.safetensors"
     slots = {k: list(v) for k, v in SLOT_VALUES.items()} | {"size": ["large", "none"]}
-    save_weights(path, _net(), _meta(str(GROUNDER_VERSION), slots))
+    save_weights(path, _ensemble(), _meta(str(GROUNDER_VERSION), slots))
     with pytest.raises(CheckpointError, match="other slot values"):
         load_grounder(path)
 
 
 def test_weights_that_do_not_fit_the_header_are_refused(tmp_path: Path) -> None:
     path = tmp_path / "g.safetensors"
-    save_weights(path, _net(hidden=5), _meta(str(GROUNDER_VERSION)) | {"hidden": "7"})
+    save_weights(path, _ensemble(hidden=5), _meta(str(GROUNDER_VERSION)) | {"hidden": "7"})
     with pytest.raises(CheckpointError, match="grounder weights do not load"):
         load_grounder(path)
 
@@ -259,7 +269,7 @@ def test_a_new_parsers_queries_start_small() -> None:
 def test_an_unknown_colour_word_is_found_at_the_end_of_a_long_sentence(shipped: Grounder) -> None:
     text = " ".join(["please"] * 66 + ["grab", "the", "salmon", "cup"])  # 70 words
     belief = shipped.parse(text)  # past the policy's 15 words and the 60 of 10 * 6
-    assert belief.color_word == "salmon" and belief.probs["color"]["red"] == 1.0
+    assert belief.color_word == "salmon" and belief.probs["color"]["red"] == 0.5
 
 
 def test_a_missing_grounder_file_is_a_checkpoint_error(tmp_path: Path) -> None:
@@ -269,8 +279,8 @@ def test_a_missing_grounder_file_is_a_checkpoint_error(tmp_path: Path) -> None:
 
 def test_two_grounder_files_of_the_same_time_are_told_apart(tmp_path: Path) -> None:
     a, b = tmp_path / "a.safetensors", tmp_path / "b.safetensors"
-    save_grounder(_net(), a, {"name": "a"}, frozenset())
-    save_grounder(_net(), b, {"name": "b"}, frozenset())
+    save_grounder(_ensemble(), a, {"name": "a"}, frozenset())
+    save_grounder(_ensemble(), b, {"name": "b"}, frozenset())
     for p in (a, b):
         os.utime(p, ns=(5, 5))
     assert load_grounder(a).info == {"name": "a"} and load_grounder(b).info == {"name": "b"}
@@ -281,10 +291,12 @@ def test_a_header_without_slots_is_refused_and_without_vocabulary_or_info_loads(
 ) -> None:
     path = tmp_path / "g.safetensors"
     meta = _meta(str(GROUNDER_VERSION))
-    save_weights(path, _net(), {k: v for k, v in meta.items() if k != "slots"})
+    save_weights(path, _ensemble(), {k: v for k, v in meta.items() if k != "slots"})
     with pytest.raises(CheckpointError, match="other slot values"):
         load_grounder(path)
-    save_weights(path, _net(), {k: v for k, v in meta.items() if k not in ("vocabulary", "info")})
+    save_weights(
+        path, _ensemble(), {k: v for k, v in meta.items() if k not in ("vocabulary", "info")}
+    )
     os.utime(path, ns=(3, 3))
     g = load_grounder(path)
     assert g.vocabulary == frozenset() and g.info == {}

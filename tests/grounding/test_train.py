@@ -27,7 +27,7 @@ from langpolicy.grounding.train import (
 from langpolicy.lang.encoders import minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS, Reference
 
-INT_FIELDS = ("sentences", "val_sentences", "epochs", "batch", "hidden")
+INT_FIELDS = ("sentences", "val_sentences", "epochs", "batch", "hidden", "members")
 
 
 @pytest.mark.parametrize("field", INT_FIELDS)
@@ -48,7 +48,7 @@ def test_the_learning_rate_must_be_positive() -> None:
 def test_the_defaults_are_the_documented_recipe() -> None:
     cfg = GrounderTrainConfig()
     assert (cfg.sentences, cfg.val_sentences, cfg.epochs, cfg.batch) == (24_000, 2_000, 6, 64)
-    assert (cfg.lr, cfg.hidden, cfg.seed) == (2e-3, 64, 0)
+    assert (cfg.lr, cfg.hidden, cfg.seed, cfg.members) == (2e-3, 64, 0, 4)
 
 
 def test_the_corpus_alternates_pick_and_pour_and_is_the_generators() -> None:
@@ -64,10 +64,10 @@ def _refs() -> list[Reference]:
         Reference("pick up the red cup", "pick", labels | {"kind": "cup", "color": "red"}),
         Reference("pour all of it", "pour", labels | {"quantity": "all"}),
         Reference(
-            "pour some into the small square yellow bowl",
+            "pour some into the small square yellow bowl on the left",
             "pour",
             {"kind": "bowl", "color": "yellow", "size": "small", "shape": "square"}
-            | {"quantity": "some"},
+            | {"quantity": "some", "position": "left"},
         ),
     ]
 
@@ -83,9 +83,9 @@ def test_encoding_masks_and_labels_each_sentence_as_alone_whatever_the_chunks() 
     for enc in (whole, chunked):
         assert enc.states.dtype == torch.float16 and enc.mask.dtype == torch.bool
         assert enc.labels.tolist() == [
-            [0, 0, 2, 2, 2],  # cup, red, no size, no shape, no quantity
-            [3, 6, 2, 2, 1],  # no kind, no colour, ..., all
-            [1, 3, 1, 1, 0],  # bowl, yellow, small, square, some
+            [0, 0, 2, 2, 2, 3],  # cup, red, no size, no shape, no quantity, no position
+            [3, 6, 2, 2, 1, 3],  # no kind, no colour, ..., all, no position
+            [1, 3, 1, 1, 0, 0],  # bowl, yellow, small, square, some, on the left
         ]
         for i, ref in enumerate(refs):
             states, mask = minilm_token_states([ref.text], ENCODER_LAYER)
@@ -117,15 +117,16 @@ class _Fixed(nn.Module):
 
 
 def test_accuracy_is_the_share_right_per_slot_and_with_every_slot_right() -> None:
-    labels = [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1], [2, 2, 2, 0, 0], [3, 3, 0, 1, 2]]
-    answers = [[0, 0, 0, 0, 0], [1, 0, 1, 1, 1], [2, 2, 2, 0, 0], [0, 3, 0, 1, 1]]
+    labels = [[0, 0, 0, 0, 0, 0], [1, 1, 1, 1, 1, 1], [2, 2, 2, 0, 0, 2], [3, 3, 0, 1, 2, 3]]
+    answers = [[0, 0, 0, 0, 0, 1], [1, 0, 1, 1, 1, 1], [2, 2, 2, 0, 0, 2], [0, 3, 0, 1, 1, 3]]
     states = torch.arange(4, dtype=torch.float16)[:, None, None].expand(4, 1, 2).clone()
     data = Encoded(states, torch.ones(4, 1, dtype=torch.bool), torch.tensor(labels))
     net = _Fixed(answers)
     net.train()
     acc = accuracy(net, data, batch=3)  # type: ignore[arg-type]
     assert acc == {
-        "kind": 0.75, "color": 0.75, "size": 1.0, "shape": 1.0, "quantity": 0.75, "all": 0.5
+        "kind": 0.75, "color": 0.75, "size": 1.0, "shape": 1.0, "quantity": 0.75,
+        "position": 0.75, "all": 0.25,
     }  # fmt: skip
     assert net.rows == [3, 1] and not net.training  # in batches, in eval mode
 
@@ -133,27 +134,31 @@ def test_accuracy_is_the_share_right_per_slot_and_with_every_slot_right() -> Non
 def test_a_tiny_training_run_writes_the_best_epoch_and_loads_back(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    cfg = GrounderTrainConfig(sentences=12, val_sentences=6, epochs=3, batch=5, hidden=4, seed=1)
+    cfg = GrounderTrainConfig(
+        sentences=12, val_sentences=6, epochs=3, batch=5, hidden=4, seed=1, members=1
+    )
     out = tmp_path / "g.safetensors"
     record = train_grounder(cfg, out, progress=False)
     quiet = capsys.readouterr()
     assert quiet.out == "" and quiet.err == ""  # no bar, no epoch line
-    assert record["encode_s"] >= 0 and record["train_s"] >= 0
-    history = record["history"]
+    (member,) = record["members"]
+    assert member["seed"] == 1 and member["encode_s"] >= 0 and member["train_s"] >= 0
+    history = member["history"]
     assert [h["epoch"] for h in history] == [1, 2, 3]
     val_all = [h["val"]["all"] for h in history]
     best = 1 + val_all.index(max(val_all))  # the first epoch with the best accuracy
-    assert record["best_epoch"] == best and record["val_accuracy"] == history[best - 1]["val"]
+    assert member["best_epoch"] == best and member["val_accuracy"] == history[best - 1]["val"]
+    assert record["val_accuracy"] == pytest.approx(member["val_accuracy"])  # a mean of one
     assert all(h["loss"] > 0 for h in history)
     assert record["config"]["sentences"] == 12 and f"layer {ENCODER_LAYER}" in record["encoder"]
     grounder = load_grounder(out)
-    assert grounder.net.hidden == 4 and grounder.info["best_epoch"] == best
+    assert grounder.net.hidden == 4 and grounder.info["members"][0]["best_epoch"] == best
     texts = [r.text for r in corpus(12, np.random.default_rng(1))]
     assert grounder.vocabulary == {w for t in texts for w in re.findall("[a-z]+", t.lower())}
     # the weights written are the best epoch's: its validation accuracy is what they give
     val = encode(corpus(6, np.random.default_rng(1 + VALIDATION_SEED_OFFSET)), progress=False)
-    assert accuracy(grounder.net, val) == pytest.approx(record["val_accuracy"])
+    assert accuracy(grounder.net, val) == pytest.approx(member["val_accuracy"])
     again = train_grounder(cfg, tmp_path / "h.safetensors")  # with the bars, by default
-    assert again["history"] == history  # seeded: the same run again
+    assert again["members"][0]["history"] == history  # seeded: the same run again
     shown = capsys.readouterr()
     assert "encode" in shown.err and "epoch 3: loss" in shown.out + shown.err
