@@ -383,9 +383,13 @@ def test_held_out_words_give_the_held_out_sentences() -> None:
     scene = sample_scene(1_000_003)
     policy = FakePolicy({"pick": 1, "pour": 1})
     out = _run(scene, policy, FakeEnv(), heldout_words=True)
-    heldout = generated_texts(scene, heldout=True)
-    plain = generated_texts(scene)
-    assert heldout[0] != plain[0] and heldout[1] != plain[1]  # this seed's both differ
+    heldout = (
+        "collect the teacup on the table",
+        "empty the full amount into the basin that is fuchsia",
+    )
+    assert generated_texts(scene, heldout=True) == heldout  # "teacup", "fuchsia": held out
+    plain = ("collect the cup on the table", "can you tip all of it into the tub that is boxy")
+    assert generated_texts(scene) == plain
     assert (out.pick.text, out.pour.text if out.pour else None) == heldout
     assert [t for t, _ in policy.resets] == list(heldout)
 
@@ -539,6 +543,15 @@ def test_a_sentence_grounded_to_a_detection_of_no_scene_object_keeps_the_seeds_t
     policy = FakePolicy({"pick": 1, "pour": 1})
     out = _run(scene, policy, FakeEnv(), grounding="instruction", perception=perception, **texts)
     assert out.grounding["pick"]["target"] == "unmatched:cup-green" and out.status == "ok"
+    assert out.cup == scene.task.cup
+    blue = "pour it into the blue bowl"
+    grounder = FakeGrounder({PICK_TEXT: GROUNDER.table[PICK_TEXT],
+                             blue: belief(blue, kind="bowl", color="blue")})  # fmt: skip
+    bowl = _run(scene, policy, FakeEnv(), grounding="check", grounder=grounder,
+                perception=FakePerception(extra=("unmatched:bowl-large-round-blue",)),
+                pick_text=PICK_TEXT, pour_text=blue)  # fmt: skip
+    assert bowl.grounding["pour"]["target"] == "unmatched:bowl-large-round-blue"
+    assert bowl.bowl == scene.task.bowl
     assert out.cup == scene.task.cup and out.bowl == scene.task.bowl
     assert perception.targets[1] == scene.task.cup
 
