@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -23,6 +24,7 @@ import torch
 from langpolicy.policy import batch as K
 from langpolicy.policy import gru_native
 from langpolicy.policy.augment import StateNoise, perturb_states
+from langpolicy.policy.gru import BACKEND_ENV
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import sample_loss_steps
 from langpolicy.policy.model import LanguagePolicy, PolicyConfig
@@ -56,14 +58,13 @@ def measure(
     config: PolicyConfig,
     noise: StateNoise,
     loss_steps: int,
-    native: bool,
+    backend: str,
 ) -> float:
+    """Sequences/s of forward + backward + Adam with the controller GRU on `backend`."""
+    os.environ[BACKEND_ENV] = backend  # what gru_sequence reads (policy.gru)
     torch.manual_seed(0)
     words = WordTable("minilm", [f"w{i}" for i in range(200)], WORD_DIM)
     policy = LanguagePolicy(config, words)
-    if not native:  # the stock module, autograd through every time step
-        ctl = policy.controller
-        ctl.encode = lambda s: ctl.gru(s, ctl.initial_hidden(s[:, 0]))[0]  # type: ignore[method-assign]
     opt = torch.optim.Adam([p for p in policy.parameters() if p.requires_grad], lr=1e-3)
     batch = synthetic_batch(b, t, 200)
     gen = torch.Generator().manual_seed(0)
@@ -111,7 +112,8 @@ def main() -> None:
     for name, (config, noise, loss_steps) in recipes.items():
         for native in (True, False) if kernel else (False,):
             for b in sorted({32, 64, 128, used}):
-                sps = measure(b, 350, args.seconds, config, noise, loss_steps, native)
+                backend = "kernel" if native else "torch"
+                sps = measure(b, 350, args.seconds, config, noise, loss_steps, backend)
                 gru = "compiled" if native else "nn.GRU"
                 rows.append(
                     {

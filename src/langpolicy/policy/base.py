@@ -12,10 +12,13 @@ from torch import nn
 
 from langpolicy.constants import N_DOF
 from langpolicy.errors import InvalidInputError
+from langpolicy.policy import batch as K
 from langpolicy.policy.batch import COMMANDS
 from langpolicy.policy.config import N_CLASSES, PolicyConfig
 from langpolicy.policy.language import WordTable
+from langpolicy.policy.losses import Targets
 from langpolicy.policy.normalize import Normalizer
+from langpolicy.policy.phase import phase_targets
 from langpolicy.policy.sentence_bank import SentenceBank
 
 INFO_KEYS: tuple[str, ...] = ("loss", "attention_accuracy")
@@ -41,7 +44,8 @@ class PolicyModule(nn.Module):
       (langpolicy.policy.batch) and floats named in INFO_KEYS (plus the variant's own);
     * ``reset(features (C, 5), mask (C,), sentence, state (7,)) -> attention (C,)``;
     * ``act(state (7,)) -> ActOutput``: one O(1) control step; ``phi`` drives the runner's
-      stop rule (a sub-task ends at phi >= 0.95).
+      stop rule (a sub-task ends at phi >= 0.95). Ours, FF-attention and FF-step keep their
+      sub-task state in a policy.runtime.RecurrentRuntime.
 
     Subclasses set ``config``, ``words`` and ``normalizer`` (its statistics are saved in
     every checkpoint) and ``has_attention`` (False: the attention returned is uniform over
@@ -72,28 +76,17 @@ class PolicyModule(nn.Module):
         """Least phase progress per step at run time, as a share of delta_phi."""
         return self.config.phase_floor
 
+    @property
+    def phase_ceiling(self) -> float:
+        """Most phase progress per step at run time, as a share of delta_phi (0: no limit)."""
+        return self.config.phase_ceiling
+
     def set_sentence_bank(self, sentences: Sequence[str]) -> None:
         self.bank = SentenceBank(sentences)
 
     def train(self, mode: bool = True) -> PolicyModule:
         self.bank.forget()  # its embeddings hold the sentence GRU's weights of now
         return super().train(mode)
-
-    @property
-    def phase_ceiling(self) -> float:
-        """Most phase progress per step at run time, as a share of delta_phi (0: no limit)."""
-        return self.config.phase_ceiling
-
-    def bounded_phase(
-        self, phi: torch.Tensor, phi_prev: torch.Tensor | None, delta: torch.Tensor
-    ) -> torch.Tensor:
-        """The run-time phase: phi_prev + floor delta <= phi_t [<= phi_prev + ceiling delta]."""
-        if phi_prev is None:
-            return phi
-        phi = torch.maximum(phi, phi_prev + self.phase_floor * delta)
-        if self.phase_ceiling > 0.0:
-            phi = torch.minimum(phi, phi_prev + self.phase_ceiling * delta)
-        return phi
 
     def encode_features(self, f: torch.Tensor) -> torch.Tensor:
         """Candidates (..., 5) = [class / 22, box] -> what the model sees (config.feature_dim)."""
@@ -141,11 +134,17 @@ def step_targets(
     return torch.cat([r[:, :1], c[:, :-1]], dim=1)
 
 
-def phase_targets(length: torch.Tensor, steps: int) -> torch.Tensor:
-    """phi*_t = t / (T - 1), clamped to 1 on padding: lengths (B,) -> (B, steps)."""
-    t = torch.arange(steps, device=length.device, dtype=torch.float32)
-    phi = t.unsqueeze(0) / (length.to(t.dtype) - 1).clamp(min=1).unsqueeze(1)
-    return phi.clamp(max=1.0)
+def batch_targets(
+    batch: dict[str, torch.Tensor], r: torch.Tensor, normalizer: Normalizer, config: PolicyConfig
+) -> Targets:
+    """What a batch says the model should output, for normalized states r (B, T, D)."""
+    return Targets(
+        y=step_targets(batch, r, normalizer, config.target, config.gripper_smoothing),
+        phi=phase_targets(batch[K.LENGTH], r.shape[1]),
+        mask=batch[K.MASK],
+        length=batch[K.LENGTH],
+        label=batch[K.ATTENTION_LABEL],
+    )
 
 
 def check_candidates(
@@ -174,11 +173,3 @@ def uniform_attention(mask: np.ndarray) -> np.ndarray:
     m = np.asarray(mask, dtype=bool)
     n = int(m.sum())
     return (m / n if n else np.zeros(m.shape)).astype(np.float32)
-
-
-def attention_accuracy(attn: torch.Tensor, label: torch.Tensor) -> float:
-    """Share of samples whose most attended candidate is the target (label < 0 masked)."""
-    valid = label >= 0
-    if not bool(valid.any()):
-        return float("nan")
-    return float((attn.argmax(-1) == label)[valid].float().mean().detach())

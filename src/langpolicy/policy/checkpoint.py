@@ -248,9 +248,7 @@ def read_header(path: str | Path) -> dict[str, str]:
     return read_meta(path, "policy")
 
 
-def load_policy(
-    path: str | Path | None = None, expect: PolicyConfig | None = None
-) -> PolicyModule:
+def load_policy(path: str | Path | None = None, expect: PolicyConfig | None = None) -> PolicyModule:
     """Rebuild a policy from `path` (the shipped one when None; its config's variant; a
     header without one is "ours"; an ensemble's members each by their own); `expect` (if
     given) must equal the saved config, and an ensemble is then refused."""

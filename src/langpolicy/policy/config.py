@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Final
 
 from langpolicy.errors import InvalidInputError
+from langpolicy.policy.catalog import check_variant
 from langpolicy.policy.losses import LossWeights
 
 CLASS_ENCODINGS = ("index", "onehot")
@@ -108,8 +109,6 @@ class PolicyConfig:
             raise InvalidInputError(
                 f"gripper_smoothing must be an odd number >= 1, got {self.gripper_smoothing}"
             )
-        from langpolicy.policy.variants.registry import check_variant  # the one registry
-
         check_variant(self)
 
     @property

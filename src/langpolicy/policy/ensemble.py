@@ -13,6 +13,7 @@ from langpolicy.policy.base import ActOutput, PolicyModule, check_state
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.model import LanguagePolicy
 from langpolicy.policy.normalize import Normalizer
+from langpolicy.policy.runtime import RecurrentRuntime, Subtask
 from langpolicy.policy.sentence_bank import SentenceBank
 from langpolicy.policy.stacked import StackedControllers
 
@@ -47,11 +48,10 @@ class EnsemblePolicy(PolicyModule):
         self.members = nn.ModuleList(members)
         self.config = members[0].config
         self.has_attention = all(m.has_attention for m in members)
-        # sub-task state of the batched path (reset builds it when every member is ours)
+        # the batched path (reset builds it when every member is ours) and its sub-task
         self._stacked: StackedControllers | None = None
+        self.runtime = RecurrentRuntime()
         self._attention = np.zeros(0)
-        self._e = self._hidden = self._delta = torch.zeros(0)
-        self._phi: torch.Tensor | None = None
 
     # properties, not attributes: as submodules they would be saved twice
     @property
@@ -105,40 +105,24 @@ class EnsemblePolicy(PolicyModule):
                     m.reset(features, candidate_mask, sentence, state, choice=choice)  # type: ignore[call-arg]
         self._stacked = None
         if all(type(m) is LanguagePolicy for m in members):
-            # stacked afresh per sub-task (cheap), so it always holds the members' weights
-            ours = [m for m in members if isinstance(m, LanguagePolicy)]
-            e, hidden = [], []
-            for m in ours:  # each member's reset just set its e and hidden state
-                assert m._e is not None and m._hidden is not None
-                e.append(m._e)
-                hidden.append(m._hidden[0])
-            with torch.no_grad():
-                self._stacked = StackedControllers(ours)
-                self._e = torch.cat(e)  # (M, E)
-                self._hidden = torch.cat(hidden)  # (M, H)
-                pairs = zip(ours, e, strict=True)
-                self._delta = torch.cat([m.controller.delta_phi(x) for m, x in pairs])  # (M,)
-            self._phi = None
+            self._stack([m for m in members if isinstance(m, LanguagePolicy)])
         return self._attention.copy()
+
+    def _stack(self, ours: list[LanguagePolicy]) -> None:
+        """The batched path's sub-task from the members' (each one's reset just set it);
+        stacked afresh per sub-task (cheap), so that it always holds the members' weights."""
+        subs = [m.runtime.current() for m in ours]
+        with torch.no_grad():
+            self._stacked = StackedControllers(ours)
+        e = torch.cat([s.e for s in subs])  # (M, E)
+        hidden = torch.cat([s.hidden[0] for s in subs])  # (M, H)
+        delta = torch.cat([s.delta for s in subs])  # (M,)
+        self.runtime.start(Subtask(e, hidden, delta, self._attention, self._stacked.bounds))
 
     def act(self, state: np.ndarray, horizon: int = 20) -> ActOutput:
         """One step of every member; the mean target (7,), phase, attention, trajectory."""
         if self._stacked is not None:  # all members are ours: one batched step
-            targets, phi, traj, self._hidden = self._stacked.step(
-                torch.as_tensor(check_state(state)),
-                self._hidden,
-                self._e,
-                self._delta,
-                self._phi,
-                horizon,
-            )
-            self._phi = phi
-            return ActOutput(
-                target=targets.mean(0).numpy().astype(np.float64),
-                attention=self._attention.copy(),
-                phi=float(phi.mean()),
-                trajectory=traj.mean(0).numpy().astype(np.float64),
-            )
+            return self._stacked_act(state, horizon)
         outs = [m.act(state, horizon) for m in self.policies()]
         rows = {len(o.trajectory) for o in outs}
         if len(rows) != 1:  # members with and without a look-ahead: keep the next targets
@@ -150,4 +134,18 @@ class EnsemblePolicy(PolicyModule):
             attention=np.mean([o.attention for o in outs], axis=0),
             phi=float(np.mean([o.phi for o in outs])),
             trajectory=trajectory,
+        )
+
+    @torch.no_grad()
+    def _stacked_act(self, state: np.ndarray, horizon: int) -> ActOutput:
+        assert self._stacked is not None
+        norm = self._stacked.normalizer  # each member's, (M, D)
+        r = norm(torch.as_tensor(check_state(state)))  # (M, D)
+        step = self.runtime.step(r, self._stacked.cell, self._stacked.primitive, horizon)
+        trajectory = norm.inverse(step.trajectory.transpose(0, 1)).transpose(0, 1)  # (M, Q, D)
+        return ActOutput(
+            target=norm.inverse(step.target).mean(0).numpy().astype(np.float64),
+            attention=self._attention.copy(),
+            phi=float(step.phi.mean()),
+            trajectory=trajectory.mean(0).numpy().astype(np.float64),
         )

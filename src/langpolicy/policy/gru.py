@@ -1,25 +1,38 @@
-"""The controller GRU's training pass: PyTorch's GRU with backpropagation through time by hand.
+"""One GRU interface for the controller's training pass, with two backends.
 
 `nn.GRU` on a CPU records each of a sequence's time steps as a dozen small ops in the
-autograd graph; for the controller's 350-step, 32-unit recurrence those ops, not their
-arithmetic, were most of a training step. `gru_sequence` computes the same function with
-the module's own parameters: the input projection of every step in one matrix product
+autograd graph; for a 350-step recurrence of a few units those ops, not their arithmetic,
+can be most of a training step. The "kernel" backend computes the same function with the
+module's own parameters: the input projection of every step in one matrix product
 (autograd keeps that part), the recurrence and its backward in the compiled loops of
-gru_kernel.c (gru_native), or, without a C compiler, in the PyTorch loops of
-`_Recurrence` (no faster than nn.GRU, but the same numbers). Checkpoints and the
-one-step `nn.GRU` call at inference are unchanged; tests/policy/test_gru.py checks the
-outputs and every gradient against nn.GRU.
+gru_kernel.c (gru_native). The "torch" backend is the module itself. Which is faster
+depends on the hidden size (docs/policy.md, benchmarks/gru_backends.py): `default_backend`
+picks by that measurement, LANGPOLICY_GRU overrides it. Both agree to ~1e-6
+(tests/policy/test_gru.py), so a result does not depend on the choice. Checkpoints and the
+one-step `nn.GRU` call at inference are the same for both; `gru_cell` is the step the
+ensemble's batched run time computes for several members' weights at once.
 """
 
 from __future__ import annotations
 
 import ctypes
-from typing import Any, cast
+import os
+from typing import Any, Final, cast
 
 import torch
 from torch import nn
 
+from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.policy import gru_native
+
+GRU_BACKENDS: Final[tuple[str, ...]] = ("kernel", "torch")
+""""kernel": the compiled recurrence (gru_kernel.c); "torch": nn.GRU itself."""
+BACKEND_ENV: Final[str] = "LANGPOLICY_GRU"
+"""Set to a name of GRU_BACKENDS to override default_backend (e.g. to time one)."""
+KERNEL_MAX_HIDDEN: Final[int] = 16
+"""The kernel trains faster than nn.GRU up to this many hidden units (the paper's 7: about
+2x on the whole training step), nn.GRU beyond (the shipped policy's 32); measured with
+benchmarks/gru_backends.py, figures in docs/policy.md."""
 
 
 def _forward_buffers(gi: torch.Tensor, h0: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -31,68 +44,14 @@ def _forward_buffers(gi: torch.Tensor, h0: torch.Tensor) -> tuple[torch.Tensor, 
     return out, gi.new_empty(steps, batch, 2 * hidden), torch.empty_like(out), torch.empty_like(out)
 
 
-class _Recurrence(torch.autograd.Function):
-    """h_t = (1 - z_t) n_t + z_t h_{t-1} over pre-projected inputs (PyTorch's GRU):
-    r_t = sigmoid(gi_r + W_hr h + b_hr), z_t = sigmoid(gi_z + W_hz h + b_hz),
-    n_t = tanh(gi_n + r_t (W_hn h + b_hn))."""
-
-    @staticmethod
-    def forward(
-        ctx: Any, gi: torch.Tensor, h0: torch.Tensor, w_hh: torch.Tensor, b_hh: torch.Tensor
-    ) -> torch.Tensor:
-        # gi (T, B, 3H) = x W_ih^T + b_ih; h0 (B, H); w_hh (3H, H); b_hh (3H,) -> (T, B, H)
-        hidden = gi.shape[2] // 3
-        out, rz, n, ghn = _forward_buffers(gi, h0)
-        w_t = w_hh.t()
-        h = h0
-        for t in range(gi.shape[0]):
-            gh = torch.addmm(b_hh, h, w_t)  # (B, 3H)
-            torch.sigmoid(gi[t, :, : 2 * hidden] + gh[:, : 2 * hidden], out=rz[t])
-            ghn[t] = gh[:, 2 * hidden :]
-            torch.tanh(gi[t, :, 2 * hidden :] + rz[t, :, :hidden] * ghn[t], out=n[t])
-            # h_t = n + z (h - n)
-            torch.addcmul(n[t], rz[t, :, hidden:], h - n[t], out=out[t])
-            h = out[t]
-        ctx.save_for_backward(h0, w_hh, out, rz, n, ghn)
-        return out
-
-    @staticmethod
-    def backward(
-        ctx: Any, d_out: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        h0, w_hh, out, rz, n, ghn = ctx.saved_tensors
-        steps, batch, hidden = out.shape
-        d_gi = d_out.new_empty(steps, batch, 3 * hidden)
-        d_gh = d_out.new_empty(steps, batch, 3 * hidden)
-        dh = torch.zeros_like(h0)
-        for t in range(steps - 1, -1, -1):
-            h_prev = out[t - 1] if t > 0 else h0
-            r, z = rz[t, :, :hidden], rz[t, :, hidden:]
-            dh = dh + d_out[t]
-            dn = dh * (1.0 - z)
-            d_pre_n = dn * (1.0 - n[t] * n[t])  # through tanh
-            dz = dh * (h_prev - n[t])
-            dr = d_pre_n * ghn[t]
-            d_gi[t, :, :hidden] = dr * r * (1.0 - r)
-            d_gi[t, :, hidden : 2 * hidden] = dz * z * (1.0 - z)
-            d_gi[t, :, 2 * hidden :] = d_pre_n
-            d_gh[t, :, : 2 * hidden] = d_gi[t, :, : 2 * hidden]
-            d_gh[t, :, 2 * hidden :] = d_pre_n * r
-            dh = torch.addmm(dh * z, d_gh[t], w_hh)  # dL/dh_{t-1}
-        h_prev_all = torch.cat([h0.unsqueeze(0), out[:-1]], dim=0)  # (T, B, H)
-        flat_gh = d_gh.reshape(-1, 3 * hidden)
-        d_w_hh = flat_gh.t() @ h_prev_all.reshape(-1, hidden)  # (3H, H)
-        d_b_hh = flat_gh.sum(0)
-        return d_gi, dh, d_w_hh, d_b_hh
-
-
 def _ptr(t: torch.Tensor) -> Any:
     return ctypes.cast(t.data_ptr(), gru_native.FLOAT_P)
 
 
 class _NativeRecurrence(torch.autograd.Function):
-    """_Recurrence computed by the compiled kernel (gru_kernel.c): the same function, the
-    same saved tensors, without a Python-level op per time step."""
+    """h_t = (1 - z_t) n_t + z_t h_{t-1} over pre-projected inputs (PyTorch's GRU, see
+    gru_cell), forward and backward in the compiled kernel (gru_kernel.c): no Python-level
+    op per time step."""
 
     @staticmethod
     def forward(
@@ -135,31 +94,57 @@ class _NativeRecurrence(torch.autograd.Function):
         return d_gi, dh, d_w_hh, d_b_hh
 
 
+def default_backend(hidden: int) -> str:
+    """The faster backend for a GRU of `hidden` units on a CPU (KERNEL_MAX_HIDDEN), unless
+    BACKEND_ENV names one; "torch" where the kernel cannot be built."""
+    chosen = os.environ.get(BACKEND_ENV)
+    if chosen:
+        if chosen not in GRU_BACKENDS:
+            raise unknown(BACKEND_ENV, chosen, GRU_BACKENDS)
+        return chosen
+    if hidden > KERNEL_MAX_HIDDEN or gru_native.kernel() is None:
+        return "torch"
+    return "kernel"
+
+
 def gru_sequence(
-    gru: nn.GRU, x: torch.Tensor, h0: torch.Tensor, native: bool | None = None
+    gru: nn.GRU, x: torch.Tensor, h0: torch.Tensor, backend: str | None = None
 ) -> torch.Tensor:
     """The output of `gru(x, h0)[0]` for a one-layer, batch-first, unidirectional nn.GRU.
 
     x (B, T, I), h0 (1, B, H) -> h (B, T, H). Outside autograd (inference, no_grad) and on
     CUDA (cuDNN's GRU: one fused kernel per sequence) it simply calls the module.
-    `native`: use the compiled kernel (None: where it is available and the tensors are
-    float32 on the CPU; True demands it).
+    `backend`: a name of GRU_BACKENDS (None: default_backend for the GRU's size).
     """
     if gru.num_layers != 1 or gru.bidirectional or not gru.batch_first or not gru.bias:
         raise ValueError("gru_sequence supports a one-layer, batch-first, biased, one-way GRU")
+    if backend is not None and backend not in GRU_BACKENDS:
+        raise unknown("GRU backend", backend, GRU_BACKENDS)
     if not torch.is_grad_enabled() or x.device.type == "cuda":
         return gru(x, h0)[0]  # outside autograd, or on a GPU: cuDNN's fused GRU
+    if backend is None:
+        can = x.dtype == torch.float32 and x.device.type == "cpu"
+        backend = default_backend(gru.hidden_size) if can else "torch"
+    if backend == "torch":
+        return gru(x, h0)[0]
+    if not (x.dtype == torch.float32 and x.device.type == "cpu" and gru_native.kernel()):
+        raise InvalidInputError("the compiled GRU needs float32 CPU tensors and a C compiler")
     w_ih, b_ih, w_hh, b_hh = (
         cast(torch.Tensor, getattr(gru, name))
         for name in ("weight_ih_l0", "bias_ih_l0", "weight_hh_l0", "bias_hh_l0")
     )
     gi = torch.addmm(b_ih, x.transpose(0, 1).reshape(-1, x.shape[-1]), w_ih.t())
     gi = gi.view(x.shape[1], x.shape[0], -1)  # (T, B, 3H)
-    can = x.dtype == torch.float32 and x.device.type == "cpu"
-    if native is None:
-        native = can and gru_native.kernel() is not None
-    elif native and not (can and gru_native.kernel() is not None):
-        raise RuntimeError("the compiled GRU needs float32 CPU tensors and a C compiler")
-    fn = _NativeRecurrence if native else _Recurrence
-    out = fn.apply(gi, h0[0], w_hh, b_hh)  # (T, B, H)
-    return out.transpose(0, 1)
+    out = _NativeRecurrence.apply(gi, h0[0], w_hh, b_hh)  # (T, B, H)
+    return cast(torch.Tensor, out).transpose(0, 1)
+
+
+def gru_cell(gi: torch.Tensor, gh: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+    """One GRU step from its projections, as PyTorch's GRU: gi = W_ih x + b_ih (..., 3H),
+    gh = W_hh h + b_hh (..., 3H), h (..., H) -> h' = (1 - z) n + z h with
+    r = sigmoid(gi_r + gh_r), z = sigmoid(gi_z + gh_z), n = tanh(gi_n + r gh_n)."""
+    i_r, i_z, i_n = gi.chunk(3, dim=-1)
+    h_r, h_z, h_n = gh.chunk(3, dim=-1)
+    reset = torch.sigmoid(i_r + h_r)
+    update = torch.sigmoid(i_z + h_z)
+    return (1.0 - update) * torch.tanh(i_n + reset * h_n) + update * h

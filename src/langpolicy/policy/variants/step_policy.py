@@ -12,18 +12,17 @@ from langpolicy.policy.augment import observed_states
 from langpolicy.policy.base import (
     ActOutput,
     PolicyModule,
-    attention_accuracy,
+    batch_targets,
     check_candidates,
     check_state,
-    phase_targets,
     smooth_gripper,
-    step_targets,
     uniform_attention,
 )
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
-from langpolicy.policy.losses import LossWeights, attention_loss, masked_mse
+from langpolicy.policy.losses import LossWeights, objective
 from langpolicy.policy.normalize import Normalizer
+from langpolicy.policy.outputs import ControlOutputs, PolicyOutputs
 from langpolicy.policy.variants.recurrent import LSTMState, RecurrentStack
 
 Condition = tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]
@@ -71,7 +70,6 @@ class RecurrentStepPolicy(PolicyModule):
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """Teacher-forced loss over a batch (see policy.batch for the keys and shapes)."""
         r = self.normalizer(smooth_gripper(batch[K.STATES], self.config.gripper_smoothing))
-        mask = batch[K.MASK]  # (B, T)
         c, attn, logits = self.condition(
             batch[K.WORD_IDS],
             batch[K.WORD_MASK],
@@ -83,24 +81,10 @@ class RecurrentStepPolicy(PolicyModule):
         )  # perturbed in training; targets come from the clean r (or the commands)
         x = torch.cat([r_in, c.unsqueeze(1).expand(-1, r.shape[1], -1)], dim=-1)  # (B, T, D+E)
         nxt, phi, _ = self.net(x)  # (B, T, D), (B, T)
-        y = step_targets(
-            batch, r, self.normalizer, self.config.target, self.config.gripper_smoothing
+        out = PolicyOutputs(c, attn, logits, ControlOutputs(nxt, phi))
+        return objective(
+            out, batch_targets(batch, r, self.normalizer, self.config), self.loss_weights
         )
-        l_next = masked_mse(nxt[:, :-1], y[:, 1:], mask[:, 1:])  # ours' targets (config.target)
-        l_phi = masked_mse(phi, phase_targets(batch[K.LENGTH], r.shape[1]), mask)
-        label = batch[K.ATTENTION_LABEL]
-        l_att = attention_loss(logits, label) if logits is not None else r.new_zeros(())
-        w = self.loss_weights
-        loss = w.trajectory * l_next + w.phase * l_phi + w.attention * l_att
-        info = {
-            "loss": float(loss.detach()),
-            "attention": float(l_att.detach()),
-            "trajectory": float(l_next.detach()),
-            "next_step": float(l_next.detach()),
-            "phase": float(l_phi.detach()),
-            "attention_accuracy": float("nan") if attn is None else attention_accuracy(attn, label),
-        }
-        return loss, info
 
     @torch.no_grad()
     def reset(
