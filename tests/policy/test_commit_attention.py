@@ -60,8 +60,7 @@ def test_a_choice_overrides_the_top_candidate_and_a_padded_slot_is_refused() -> 
     a = policy.reset(FEATURES, MASK, SENTENCE, np.zeros(7))
     other = next(i for i in range(3) if i != int(np.argmax(a)))
     policy.reset(FEATURES, MASK, SENTENCE, np.zeros(7), choice=other)
-    assert policy._e is not None
-    torch.testing.assert_close(policy._e, e_at(policy, other))
+    torch.testing.assert_close(policy.runtime.current().e, e_at(policy, other))
     with pytest.raises(InvalidInputError, match=r"choice 4 is not a candidate.*\[0, 1, 2\]"):
         policy.reset(FEATURES, MASK, SENTENCE, np.zeros(7), choice=4)
 
@@ -83,11 +82,12 @@ def test_ensemble_members_all_commit_to_the_candidate_of_their_mean_attention() 
     mean = ensemble.reset(FEATURES, MASK, SENTENCE, np.zeros(7))
     choice = int(np.argmax(mean))
     for m in ensemble.policies():
-        assert isinstance(m, LanguagePolicy) and m._e is not None
-        torch.testing.assert_close(m._e, e_at(m, choice))
+        assert isinstance(m, LanguagePolicy)
+        torch.testing.assert_close(m.runtime.current().e, e_at(m, choice))
     assert ensemble._stacked is not None
     members = [m for m in ensemble.policies() if isinstance(m, LanguagePolicy)]
-    torch.testing.assert_close(ensemble._e, torch.cat([e_at(m, choice) for m in members]))
+    e = ensemble.runtime.current().e
+    torch.testing.assert_close(e, torch.cat([e_at(m, choice) for m in members]))
 
 
 def test_export_sets_commit_attention_and_refuses_it_without_the_semantic_model(

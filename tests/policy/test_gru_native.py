@@ -1,5 +1,5 @@
 """Every way the compiled GRU can be missing (no compiler, the C source not shipped or
-unreadable, the compiler failing) falls back to the PyTorch loop with exactly one warning,
+unreadable, the compiler failing) falls back to nn.GRU with exactly one warning,
 and the C source is found as package data."""
 
 from __future__ import annotations

@@ -30,10 +30,11 @@ def test_shapes_at_every_interface(policy: LanguagePolicy, batch: dict[str, torc
         words, batch[K.WORD_MASK], batch[K.FEATURES], batch[K.CANDIDATE_MASK]
     )
     assert e.shape == (4, 32) and a.shape == (4, 6) and logits.shape == (4, 6)
-    nxt, w, phi, delta = policy.controller(policy.normalizer(batch[K.STATES]), e)
-    assert nxt.shape == (4, 30, 7) and w.shape == (4, 30, 77)
-    assert phi.shape == (4, 30) and delta.shape == (4,)
-    assert ((phi >= 0) & (phi <= 1)).all()
+    out = policy.controller(policy.normalizer(batch[K.STATES]), e)
+    assert out.w is not None and out.delta is not None
+    assert out.next.shape == (4, 30, 7) and out.w.shape == (4, 30, 77)
+    assert out.phi.shape == (4, 30) and out.delta.shape == (4,)
+    assert ((out.phi >= 0) & (out.phi <= 1)).all()
 
 
 def test_padded_candidate_slots_get_exactly_zero_attention(
@@ -80,11 +81,13 @@ def test_step_by_step_inference_matches_the_teacher_forced_pass() -> None:
     r = policy.normalizer(batch[K.STATES])
     words = policy.words(batch[K.WORD_IDS])
     e, _, _ = policy.semantic(words, batch[K.WORD_MASK], batch[K.FEATURES], batch[K.CANDIDATE_MASK])
-    nxt_seq, *_ = policy.controller(r, e)
+    seq = policy.controller(r, e)
+    assert seq.w is not None
     hidden = policy.controller.initial_hidden(r[:, 0])
     for t in range(12):
-        nxt, _, _, _, hidden = policy.controller.step(r[:, t], hidden, e)
-        torch.testing.assert_close(nxt, nxt_seq[:, t], atol=1e-5, rtol=1e-5)
+        w, phi, hidden = policy.controller.cell(r[:, t], hidden, e)
+        torch.testing.assert_close(w, seq.w[:, t], atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(phi, seq.phi[:, t], atol=1e-5, rtol=1e-5)
 
 
 def test_reset_and_act_return_target_attention_phase_and_future(policy: LanguagePolicy) -> None:
@@ -153,9 +156,9 @@ def test_the_phase_floor_comes_from_the_config() -> None:
         policy = make_policy(phase_floor=floor)
         assert policy.phase_floor == floor
         policy.reset(features, np.ones(6, dtype=bool), "pour it all", np.zeros(7))
-        assert policy._e is not None
+        e = policy.runtime.current().e
         with torch.no_grad():
-            delta = float(DELTA_SCALE * torch.sigmoid(policy.controller.f_delta(policy._e)))
+            delta = float(DELTA_SCALE * torch.sigmoid(policy.controller.f_delta(e)))
         steps = np.diff([policy.act(np.zeros(7)).phi for _ in range(10)])  # (9,)
         if floor == 1.0:  # at least one delta_phi per step
             assert np.all(steps >= delta * (1 - 1e-4))
@@ -176,9 +179,9 @@ def test_a_phase_ceiling_bounds_every_step_and_zero_leaves_the_phase_free() -> N
             for p in policy.controller.f_phi.parameters():
                 p.mul_(20.0)
         policy.reset(features, np.ones(6, dtype=bool), "pour it all", np.zeros(7))
-        assert policy._e is not None
+        e = policy.runtime.current().e
         with torch.no_grad():
-            delta = float(DELTA_SCALE * torch.sigmoid(policy.controller.f_delta(policy._e)))
+            delta = float(DELTA_SCALE * torch.sigmoid(policy.controller.f_delta(e)))
         steps = np.diff([policy.act(s).phi for s in states])  # (11,)
         assert np.all(steps >= 0.5 * delta * (1 - 1e-4))  # the floor holds either way
         steps_by_ceiling[ceiling] = (steps, delta)

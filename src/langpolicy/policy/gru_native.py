@@ -1,6 +1,6 @@
 """The compiled GRU recurrence (gru_kernel.c): built with the system C compiler on first
-use, cached, loaded with ctypes; None where no compiler is found (the pure-PyTorch loop of
-langpolicy.policy.gru then runs instead, with a warning)."""
+use, cached, loaded with ctypes; None where no compiler is found (langpolicy.policy.gru
+then trains with nn.GRU, with a warning)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ LINK_FLAGS = ("-shared",)
 constructor switches the whole process to flush-to-zero when the library is loaded (every
 subnormal float of numpy, torch and MuJoCo becomes 0)."""
 DISABLE_ENV = "LANGPOLICY_NATIVE"
-"""Set to 0 to use the pure-PyTorch recurrence."""
+"""Set to 0 to do without the kernel (the controller GRU then trains with nn.GRU)."""
 CACHE_ENV = "LANGPOLICY_CACHE_DIR"
 """Where the compiled library is kept (default ~/.cache/langpolicy)."""
 
@@ -114,7 +114,7 @@ def kernel() -> ctypes.CDLL | None:
 
 def _fall_back(why: str) -> None:
     warnings.warn(
-        f"{why}: the controller GRU trains with the slower PyTorch loop",
+        f"{why}: the controller GRU trains with nn.GRU",
         RuntimeWarning,
         stacklevel=3,
     )
