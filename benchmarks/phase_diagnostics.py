@@ -33,7 +33,8 @@ def diagnose(policy: LanguagePolicy, data: str, subtask: str, n: int) -> dict[st
             words, b[K.WORD_MASK], policy.encode_features(b[K.FEATURES]), b[K.CANDIDATE_MASK]
         )
         r = policy.normalizer(smooth_gripper(b[K.STATES], policy.config.gripper_smoothing))
-        _, _, phi, delta = policy.controller(r, e)  # (B, T), (B,)
+        out = policy.controller(r, e)
+        phi, delta = out.phi, out.delta  # (B, T), (B,)
     mse, ratio, end = [], [], []
     for i, length in enumerate(b[K.LENGTH].tolist()):
         label = np.arange(length) / (length - 1)

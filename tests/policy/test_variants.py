@@ -130,12 +130,7 @@ def test_step_by_step_inference_matches_the_teacher_forced_pass(name: str) -> No
     batch = make_batch(b=1, t=10, c=6, seed=4)
     batch[K.STATES][..., 6] = 0.0  # a constant gripper: smoothing leaves the states alone
     r = policy.normalizer(batch[K.STATES])
-    c, _, _ = policy.condition(
-        batch[K.WORD_IDS],
-        batch[K.WORD_MASK],
-        policy.encode_features(batch[K.FEATURES]),
-        batch[K.CANDIDATE_MASK],
-    )
+    c, _, _ = policy.condition(policy.task_inputs(batch))
     with torch.no_grad():
         seq, _, _ = policy.net(torch.cat([r, c.unsqueeze(1).expand(-1, 10, -1)], -1))
     policy._c, policy._attention, policy._state = c, np.zeros(6), None

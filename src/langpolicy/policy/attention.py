@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from langpolicy.policy.config import PolicyConfig
+
 
 class GatedTanh(nn.Module):
     """f_a(x) = tanh(W x + b) * sigmoid(W' x + b') (the gated hyperbolic tangent)."""
@@ -30,9 +32,34 @@ def encode_sentence(gru: nn.GRU, words: torch.Tensor, word_mask: torch.Tensor) -
 
 class SemanticModule(nn.Module):
     """What the controller reads a task embedding from: forward(words, word_mask, features,
-    candidate_mask) -> (e (B, out_dim), attention (B, C), logits (B, C))."""
+    candidate_mask) -> (e (B, out_dim), attention (B, C), logits (B, C)). A subclass owns
+    `sentence_gru` (s = GRU(V)) and `embed` (what it makes of s and the candidates)."""
 
     out_dim: int
+    sentence_gru: nn.GRU
+
+    def sentence(self, words: torch.Tensor, word_mask: torch.Tensor) -> torch.Tensor:
+        """words (B, L, d), word_mask (B, L) bool -> s (B, S) (see encode_sentence)."""
+        return encode_sentence(self.sentence_gru, words, word_mask)
+
+    def forward(
+        self,
+        words: torch.Tensor,
+        word_mask: torch.Tensor,
+        features: torch.Tensor,
+        candidate_mask: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Returns the task embedding e (B, E), attention a (B, C) and logits (B, C).
+
+        features: (B, C, F) candidates f_i; candidate_mask: (B, C) bool, False = padding.
+        """
+        return self.embed(self.sentence(words, word_mask), features, candidate_mask)
+
+    def embed(
+        self, s: torch.Tensor, features: torch.Tensor, candidate_mask: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """s (B, S), features (B, C, F), candidate_mask (B, C) -> e, a, logits."""
+        raise NotImplementedError
 
 
 class SemanticModel(SemanticModule):
@@ -56,22 +83,21 @@ class SemanticModel(SemanticModule):
         self.task = nn.Linear(feature_dim + sentence_dim, task_dim)
         self.out_dim = feature_dim + sentence_dim if raw_task else task_dim
 
-    def sentence(self, words: torch.Tensor, word_mask: torch.Tensor) -> torch.Tensor:
-        """words (B, L, d), word_mask (B, L) bool -> s (B, S) (see encode_sentence)."""
-        return encode_sentence(self.sentence_gru, words, word_mask)
+    @classmethod
+    def of(cls, config: PolicyConfig, word_dim: int) -> SemanticModel:
+        """The semantic model of `config`'s sizes over word vectors of `word_dim`."""
+        return cls(
+            word_dim,
+            config.feature_dim,
+            config.sentence_dim,
+            config.attention_dim,
+            config.task_dim,
+            config.raw_task,
+        )
 
-    def forward(
-        self,
-        words: torch.Tensor,
-        word_mask: torch.Tensor,
-        features: torch.Tensor,
-        candidate_mask: torch.Tensor,
+    def embed(
+        self, s: torch.Tensor, features: torch.Tensor, candidate_mask: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Returns the task embedding e (B, E), attention a (B, C) and logits (B, C).
-
-        features: (B, C, 5) candidates f_i; candidate_mask: (B, C) bool, False = padding.
-        """
-        s = self.sentence(words, word_mask)  # (B, S)
         a, logits = self.attend(features, candidate_mask, s)
         return self.task_embedding(features, a, s), a, logits
 

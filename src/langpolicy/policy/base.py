@@ -16,7 +16,7 @@ from langpolicy.policy import batch as K
 from langpolicy.policy.batch import COMMANDS
 from langpolicy.policy.config import N_CLASSES, PolicyConfig
 from langpolicy.policy.language import WordTable
-from langpolicy.policy.losses import Targets
+from langpolicy.policy.losses import LossWeights, Targets
 from langpolicy.policy.normalize import Normalizer
 from langpolicy.policy.phase import phase_targets
 from langpolicy.policy.sentence_bank import SentenceBank
@@ -66,6 +66,14 @@ class PolicyModule(nn.Module):
     reads_word_noise: bool = False
     """True where forward() adds a batch's WORD_NOISE to the word vectors (the trainer
     refuses TrainConfig.word_noise for the others rather than ignore it)."""
+
+    def own(self, config: PolicyConfig, words: WordTable, loss: LossWeights | None) -> None:
+        """Set what every single policy holds: its config, words, loss weights (`loss`, a
+        variant's preset, replaces config.loss) and a fresh normalizer."""
+        self.config = config
+        self.words = words
+        self.loss_weights = config.loss if loss is None else loss
+        self.normalizer = Normalizer(N_DOF)
 
     @property
     def variant(self) -> str:

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, Final
 
 import torch
+from safetensors.torch import save
 
 from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.policy.base import PolicyModule
@@ -68,8 +69,6 @@ def _policy_meta(policy: PolicyModule, extra: dict[str, Any] | None) -> dict[str
 
 def _weights_bytes(policy: PolicyModule, meta: dict[str, str]) -> bytes:
     """The .safetensors file of `policy` with header `meta`, built in memory."""
-    from safetensors.torch import save
-
     tensors = {k: v.detach().cpu().contiguous() for k, v in policy.state_dict().items()}
     return save(tensors, metadata=meta)
 
@@ -127,6 +126,26 @@ def _fsync(path: Path) -> None:
         os.close(fd)
 
 
+def _write_flushed(d: Path, blobs: tuple[tuple[Path, bytes], ...]) -> None:
+    """Write and fsync each (temporary path, bytes); on a failure remove them all and raise
+    a CheckpointError (an OSError) or the error itself."""
+    try:
+        for tmp, data in blobs:
+            with open(tmp, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+    except BaseException as err:
+        for tmp, _ in blobs:
+            tmp.unlink(missing_ok=True)
+        if isinstance(err, OSError):
+            raise CheckpointError(
+                f"writing the checkpoint in {d} failed ({_why(err)}); the previous checkpoint "
+                "is intact"
+            ) from None
+        raise
+
+
 def save_training_checkpoint(
     directory: str | Path,
     policy: PolicyModule,
@@ -160,29 +179,11 @@ def save_training_checkpoint(
         (tmp_h, json.dumps(history).encode()),
         (tmp_i, json.dumps(index, indent=2).encode()),
     )
-    try:
-        for tmp, data in blobs:
-            with open(tmp, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-    except BaseException as err:
-        for tmp, _ in blobs:
-            tmp.unlink(missing_ok=True)
-        if isinstance(err, OSError):
-            raise CheckpointError(
-                f"writing the checkpoint in {d} failed ({_why(err)}); the previous checkpoint "
-                "is intact"
-            ) from None
-        raise
+    _write_flushed(d, blobs)
     names = ((tmp_w, WEIGHTS_NAME), (tmp_s, STATE_NAME), (tmp_h, HISTORY_NAME), (tmp_i, INDEX_NAME))
     for tmp, name in names:
         os.replace(tmp, d / name)  # renames write no data: a full disk does not stop them
-    fd = os.open(d, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    _fsync(d)  # the directory: the renames themselves
 
 
 def load_training_checkpoint(

@@ -29,10 +29,10 @@ GRU_BACKENDS: Final[tuple[str, ...]] = ("kernel", "torch")
 """"kernel": the compiled recurrence (gru_kernel.c); "torch": nn.GRU itself."""
 BACKEND_ENV: Final[str] = "LANGPOLICY_GRU"
 """Set to a name of GRU_BACKENDS to override default_backend (e.g. to time one)."""
-KERNEL_MAX_HIDDEN: Final[int] = 16
-"""The kernel trains faster than nn.GRU up to this many hidden units (the paper's 7: about
-2x on the whole training step), nn.GRU beyond (the shipped policy's 32); measured with
-benchmarks/gru_backends.py, figures in docs/policy.md."""
+KERNEL_MAX_HIDDEN: Final[int] = 32
+"""The kernel trained faster than nn.GRU at 7, 16 and 32 hidden units (the paper's size,
+and the shipped policy's) in every round measured; at 64 the rounds disagreed, so nn.GRU
+is the default above 32 (benchmarks/gru_backends.py, figures in docs/policy.md)."""
 
 
 def _forward_buffers(gi: torch.Tensor, h0: torch.Tensor) -> tuple[torch.Tensor, ...]:

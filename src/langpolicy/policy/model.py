@@ -25,7 +25,6 @@ from langpolicy.policy.config import CLASS_ENCODINGS, N_CLASSES, PolicyConfig
 from langpolicy.policy.controller import Controller, RecurrentController
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import LossWeights, Targets, objective
-from langpolicy.policy.normalize import Normalizer
 from langpolicy.policy.outputs import Decode, PolicyOutputs
 from langpolicy.policy.runtime import (
     RecurrentRuntime,
@@ -67,10 +66,7 @@ class TaskPolicy(PolicyModule):
         self, config: PolicyConfig, words: WordTable, loss: LossWeights | None = None
     ) -> None:
         super().__init__()
-        self.config = config
-        self.words = words
-        self.loss_weights = config.loss if loss is None else loss
-        self.normalizer = Normalizer(N_DOF)
+        self.own(config, words, loss)
         self.semantic = self.build_semantic(config, words)
         self.controller = self.build_controller(config)
         self.monotone_phase = True
@@ -80,14 +76,7 @@ class TaskPolicy(PolicyModule):
     def build_semantic(self, config: PolicyConfig, words: WordTable) -> SemanticModule:
         """(words, word_mask, features, candidate_mask) -> (e (B, E), a (B, C), logits (B, C));
         the module has `out_dim` = E."""
-        return SemanticModel(
-            words.dim,
-            config.feature_dim,
-            config.sentence_dim,
-            config.attention_dim,
-            config.task_dim,
-            config.raw_task,
-        )
+        return SemanticModel.of(config, words.dim)
 
     def build_controller(self, config: PolicyConfig) -> RecurrentController:
         raise NotImplementedError

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from langpolicy.policy.attention import SemanticModule, encode_sentence
+from langpolicy.policy.attention import SemanticModule
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.controller import mlp
 from langpolicy.policy.language import WordTable
@@ -24,15 +24,10 @@ class FeedForwardSemantic(SemanticModule):
         self.f_e = mlp(n_in, config.mlp_width, config.task_dim)
         self.out_dim = config.task_dim
 
-    def forward(
-        self,
-        words: torch.Tensor,
-        word_mask: torch.Tensor,
-        features: torch.Tensor,
-        candidate_mask: torch.Tensor,
+    def embed(
+        self, s: torch.Tensor, features: torch.Tensor, candidate_mask: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """words (B, L, d), (B, L); features (B, C, F), (B, C) -> e (B, E), a, logits (B, C)."""
-        s = encode_sentence(self.sentence_gru, words, word_mask)  # (B, S)
+        """s (B, S); features (B, C, F), (B, C) -> e (B, E), a, logits (B, C)."""
         flat = flatten_candidates(features, candidate_mask)  # (B, MAX * F)
         e = torch.relu(self.f_e(torch.cat([flat, s], dim=-1)))
         m = candidate_mask.to(e.dtype)

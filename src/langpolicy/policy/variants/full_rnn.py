@@ -10,7 +10,7 @@ from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import LossWeights
 from langpolicy.policy.variants.flat import MAX_CANDIDATES, flatten_candidates
-from langpolicy.policy.variants.step_policy import Condition, RecurrentStepPolicy
+from langpolicy.policy.variants.step_policy import Condition, RecurrentStepPolicy, TaskInputs
 
 
 class FullRNNPolicy(RecurrentStepPolicy):
@@ -38,13 +38,7 @@ class FullRNNPolicy(RecurrentStepPolicy):
             MAX_CANDIDATES * config.feature_dim + config.sentence_dim, config.task_dim
         )
 
-    def condition(
-        self,
-        word_ids: torch.Tensor,
-        word_mask: torch.Tensor,
-        features: torch.Tensor,
-        candidate_mask: torch.Tensor,
-    ) -> Condition:
-        s = encode_sentence(self.sentence_gru, self.words(word_ids), word_mask)  # (B, S)
-        flat = flatten_candidates(features, candidate_mask)  # (B, MAX * F)
+    def condition(self, x: TaskInputs) -> Condition:
+        s = encode_sentence(self.sentence_gru, self.words(x.word_ids), x.word_mask)  # (B, S)
+        flat = flatten_candidates(x.features, x.candidate_mask)  # (B, MAX * F)
         return torch.relu(self.embed(torch.cat([flat, s], dim=-1))), None, None

@@ -10,7 +10,7 @@ from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import LossWeights
 from langpolicy.policy.variants.alphabet import SYMBOLS, symbol_table
-from langpolicy.policy.variants.step_policy import Condition, RecurrentStepPolicy
+from langpolicy.policy.variants.step_policy import Condition, RecurrentStepPolicy, TaskInputs
 
 
 class PayAttentionPolicy(RecurrentStepPolicy):
@@ -63,14 +63,9 @@ class PayAttentionPolicy(RecurrentStepPolicy):
         # The parser reads the sentence itself: no MiniLM look-up for new words.
         return self.words.ids([sentence], extend=False, warn=True)
 
-    def condition(
-        self,
-        word_ids: torch.Tensor,
-        word_mask: torch.Tensor,
-        features: torch.Tensor,
-        candidate_mask: torch.Tensor,
-    ) -> Condition:
-        z = self.symbols(word_ids, word_mask)  # (B, S)
+    def condition(self, x: TaskInputs) -> Condition:
+        features, candidate_mask = x.features, x.candidate_mask
+        z = self.symbols(x.word_ids, x.word_mask)  # (B, S)
         z_rep = z.unsqueeze(1).expand(-1, features.shape[1], -1)  # (B, C, S)
         logits = self.w_a(self.f_a(torch.cat([features, z_rep], dim=-1))).squeeze(-1)
         logits = logits.masked_fill(~candidate_mask, float("-inf"))  # (B, C)

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import torch
-
 from langpolicy.policy.attention import SemanticModel
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import LossWeights
-from langpolicy.policy.variants.step_policy import Condition, RecurrentStepPolicy
+from langpolicy.policy.variants.step_policy import Condition, RecurrentStepPolicy, TaskInputs
 
 
 class RNNControllerPolicy(RecurrentStepPolicy):
@@ -24,23 +22,12 @@ class RNNControllerPolicy(RecurrentStepPolicy):
     def __init__(
         self, config: PolicyConfig, words: WordTable, loss: LossWeights | None = None
     ) -> None:
-        semantic = SemanticModel(
-            words.dim,
-            config.feature_dim,
-            config.sentence_dim,
-            config.attention_dim,
-            config.task_dim,
-            config.raw_task,
-        )
+        semantic = SemanticModel.of(config, words.dim)
         super().__init__(config, words, loss, cond_dim=semantic.out_dim)
         self.semantic = semantic
 
-    def condition(
-        self,
-        word_ids: torch.Tensor,
-        word_mask: torch.Tensor,
-        features: torch.Tensor,
-        candidate_mask: torch.Tensor,
-    ) -> Condition:
-        e, attn, logits = self.semantic(self.words(word_ids), word_mask, features, candidate_mask)
+    def condition(self, x: TaskInputs) -> Condition:
+        e, attn, logits = self.semantic(
+            self.words(x.word_ids), x.word_mask, x.features, x.candidate_mask
+        )
         return e, attn, logits

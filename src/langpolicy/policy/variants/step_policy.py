@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import torch
 
@@ -21,12 +23,20 @@ from langpolicy.policy.base import (
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import LossWeights, objective
-from langpolicy.policy.normalize import Normalizer
 from langpolicy.policy.outputs import ControlOutputs, PolicyOutputs
 from langpolicy.policy.variants.recurrent import LSTMState, RecurrentStack
 
 Condition = tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]
 """c (B, E); attention a (B, C) and its logits (B, C), or None where there is none."""
+
+
+class TaskInputs(NamedTuple):
+    """A batch of sub-tasks' sentences and candidates, as `condition` reads them."""
+
+    word_ids: torch.Tensor  # (B, L) long
+    word_mask: torch.Tensor  # (B, L) bool
+    features: torch.Tensor  # (B, C, F) encoded candidates (PolicyModule.encode_features)
+    candidate_mask: torch.Tensor  # (B, C) bool
 
 
 class RecurrentStepPolicy(PolicyModule):
@@ -44,24 +54,20 @@ class RecurrentStepPolicy(PolicyModule):
         self, config: PolicyConfig, words: WordTable, loss: LossWeights | None, cond_dim: int
     ) -> None:
         super().__init__()
-        self.config = config
-        self.words = words
-        self.loss_weights = config.loss if loss is None else loss
-        self.normalizer = Normalizer(N_DOF)
+        self.own(config, words, loss)
         self.net = RecurrentStack(N_DOF + cond_dim)
         self._c: torch.Tensor | None = None
         self._state: LSTMState | None = None
         self._attention: np.ndarray | None = None
 
-    def condition(
-        self,
-        word_ids: torch.Tensor,
-        word_mask: torch.Tensor,
-        features: torch.Tensor,
-        candidate_mask: torch.Tensor,
-    ) -> Condition:
-        """ids (B, L), mask (B, L), encoded candidates (B, C, F), mask (B, C) -> Condition."""
+    def condition(self, x: TaskInputs) -> Condition:
+        """The task condition of a batch of sub-tasks."""
         raise NotImplementedError
+
+    def task_inputs(self, batch: dict[str, torch.Tensor]) -> TaskInputs:
+        """A policy batch's sentences and candidates (the candidates encoded)."""
+        feats = self.encode_features(batch[K.FEATURES])
+        return TaskInputs(batch[K.WORD_IDS], batch[K.WORD_MASK], feats, batch[K.CANDIDATE_MASK])
 
     def sentence_ids(self, sentence: str) -> tuple[torch.Tensor, torch.Tensor]:
         """One sentence -> ids (1, L), mask (1, L) (run time: MiniLM learns new words)."""
@@ -70,12 +76,7 @@ class RecurrentStepPolicy(PolicyModule):
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """Teacher-forced loss over a batch (see policy.batch for the keys and shapes)."""
         r = self.normalizer(smooth_gripper(batch[K.STATES], self.config.gripper_smoothing))
-        c, attn, logits = self.condition(
-            batch[K.WORD_IDS],
-            batch[K.WORD_MASK],
-            self.encode_features(batch[K.FEATURES]),
-            batch[K.CANDIDATE_MASK],
-        )
+        c, attn, logits = self.condition(self.task_inputs(batch))
         r_in = observed_states(
             batch, r, self.normalizer, self.config.gripper_smoothing
         )  # perturbed in training; targets come from the clean r (or the commands)
@@ -95,12 +96,8 @@ class RecurrentStepPolicy(PolicyModule):
         f, m = check_candidates(features, candidate_mask)
         check_state(state)
         ids, wmask = self.sentence_ids(sentence)
-        c, attn, _ = self.condition(
-            ids,
-            wmask,
-            self.encode_features(torch.as_tensor(f).unsqueeze(0)),
-            torch.as_tensor(m).unsqueeze(0),
-        )
+        feats = self.encode_features(torch.as_tensor(f).unsqueeze(0))
+        c, attn, _ = self.condition(TaskInputs(ids, wmask, feats, torch.as_tensor(m).unsqueeze(0)))
         self._c = c
         self._state = None  # the stack starts from zeros, as in training
         self._attention = uniform_attention(m) if attn is None else attn[0].numpy()
