@@ -99,8 +99,11 @@ loss), and one line here."""
 
 
 class _Named(Protocol):
-    variant: str
-    loss: LossWeights
+    @property
+    def variant(self) -> str: ...
+
+    @property
+    def loss(self) -> LossWeights: ...
 
 
 def check_variant(config: _Named) -> None:
