@@ -7,9 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from safetensors.torch import load_file
 
 from langpolicy.policy.checkpoint import CheckpointError, load_policy, save_policy
 from langpolicy.policy.model import PolicyConfig
+from langpolicy.shipped import SHIPPED_POLICY
 
 from .conftest import make_batch, make_policy
 
@@ -87,3 +89,12 @@ def test_a_detector_checkpoint_is_not_a_policy(tmp_path: Path) -> None:
     save_detector(Detector(DetectorNet(NetworkConfig(widths=(4, 4, 8, 8), head=4))), tmp_path / "d")
     with pytest.raises(CheckpointError, match=r"is a detector file, not a policy file.*load_det"):
         load_policy(tmp_path / "d")
+
+
+def test_the_shipped_policy_loads_bit_identically() -> None:
+    """Every tensor of the shipped file, and nothing else, is the loaded module's state."""
+    stored = load_file(str(SHIPPED_POLICY))
+    state = load_policy().state_dict()
+    assert sorted(state) == sorted(stored)
+    assert all(torch.equal(state[k], stored[k]) for k in stored)
+    assert any(k.endswith("controller.f_w.0.weight") for k in stored)  # ours' names

@@ -4,17 +4,28 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
-from typing import Any, Final
+from typing import Final, Protocol
 
 import torch
 
 from langpolicy.errors import InvalidInputError
 from langpolicy.lang.tokenize import tokenize
+from langpolicy.policy.attention import SemanticModule
+from langpolicy.policy.language import WordTable
+from langpolicy.policy.normalize import Normalizer
 
 SNAP_NEIGHBOURS: Final[int] = 4
 """A snapped s is the mean of this many nearest training sentences' s. On the shipped
 ensemble, 100 validation scenes with held-out synonyms: seq 0.74 with 1, 0.78 with 4, 0.75
 with 12 (docs/policy.md)."""
+
+
+class Encoder(Protocol):
+    """What the bank reads s with: the policy's words, semantic model and device."""
+
+    words: WordTable
+    normalizer: Normalizer
+    semantic: SemanticModule
 
 
 class SentenceBank:
@@ -44,7 +55,7 @@ class SentenceBank:
             return any(w not in self.words for w in tokenize(sentence))
 
     @torch.no_grad()
-    def embeddings(self, policy: Any) -> torch.Tensor:
+    def embeddings(self, policy: Encoder) -> torch.Tensor:
         """s of every bank sentence under `policy`'s sentence GRU: (N, S)."""
         if self._s is None:
             dev = policy.normalizer.low.device
@@ -53,7 +64,7 @@ class SentenceBank:
         return self._s
 
     @torch.no_grad()
-    def snap(self, policy: Any, sentence: str, s: torch.Tensor) -> torch.Tensor:
+    def snap(self, policy: Encoder, sentence: str, s: torch.Tensor) -> torch.Tensor:
         """s (1, S) -> the s the controller reads (1, S)."""
         if not self.sentences:
             raise InvalidInputError(
