@@ -18,7 +18,8 @@ FIXTURE = Path(__file__).with_name("pinned_actions.json")
 def main() -> None:
     torch.set_num_threads(1)  # as the test runs it: one order of the sums
     values = pinned()
-    FIXTURE.write_text(json.dumps(values, indent=0, sort_keys=True) + "\n")
+    rows = [f"{json.dumps(k)}: {json.dumps(v)}" for k, v in sorted(values.items())]
+    FIXTURE.write_text("{\n" + ",\n".join(rows) + "\n}\n")  # one array a line
     print(f"{FIXTURE}: {len(values)} arrays, {sum(map(len, values.values()))} numbers")
 
 
