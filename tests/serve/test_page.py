@@ -112,6 +112,24 @@ class Page:
     def text(self, selector: str) -> str:
         return str(self.tab.locator(selector).inner_text())
 
+    def record_order(self) -> None:
+        """Record, in the page, the order in which a film frame and the outcome ("pick: ...";
+        gradio shows its own timer there while it waits) first show. The outcome is looked
+        at first, so that both arriving in one update count as the outcome first: the order
+        is the page's own, not the test's sampling."""
+        self.tab.evaluate(
+            "() => { window.__order = []; const seen = (k) => window.__order.includes(k);"
+            " new MutationObserver(() => {"
+            " const o = document.querySelector('#outcome');"
+            " const add = (k) => window.__order.push(k);"
+            " if (!seen('outcome') && o && o.innerText.includes('pick:')) add('outcome');"
+            " if (!seen('film') && document.querySelector('#film img')) add('film');"
+            " }).observe(document.body, {subtree: true, childList: true, characterData: true}); }"
+        )
+
+    def order(self) -> list[str]:
+        return list(self.tab.evaluate("() => window.__order"))
+
     def send(self, pick: str, pour: str = "", seed: object = SEED) -> None:
         self.tab.locator("#seed input").fill(str(seed))
         self.tab.locator("#pick textarea").fill(pick)
@@ -142,10 +160,10 @@ def test_a_sentence_runs_the_robot_the_film_streams_and_the_video_plays(
     """One full episode (the server has one worker); a second page waits in the queue."""
     page = Page(browser, server)
     page.use_oracle()  # the page's own path; the oracle spares the test the detector's time
+    page.record_order()
     page.send("pick up the red cup", "pour everything into the yellow bowl")
     page.wait_text("#status", "Picking up the red cup.", EPISODE_S)
     page.tab.wait_for_selector("#film img", timeout=EPISODE_S * 1000)
-    assert page.text("#outcome").strip() == ""  # a film frame came before the outcome
     page.tab.screenshot(path=str(tmp_path / "streaming.png"), full_page=True)
 
     page.tab.click("#run")  # the same sentence again while the episode runs
@@ -155,6 +173,7 @@ def test_a_sentence_runs_the_robot_the_film_streams_and_the_video_plays(
     waiting.wait_text("body", "queue: ")  # gradio's "queue: 1/2 |", on the waiting page
 
     page.wait_text("#outcome", "pour", EPISODE_S)
+    assert page.order() == ["film", "outcome"]  # a film frame came before the outcome
     outcome = page.text("#outcome")
     assert "pick: attended to cup-red" in outcome
     assert "into bowl-large-square-yellow" in outcome
