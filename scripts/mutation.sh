@@ -25,7 +25,8 @@ export MUJOCO_GL=${MUJOCO_GL:-egl}
 # module (under src/langpolicy/) -> the tests that mirror it
 declare -A TESTS=(
   [evaluate/metrics.py]="tests/evaluate/test_metrics.py tests/evaluate/test_metrics_properties.py"
-  [evaluate/runner.py]="tests/evaluate/test_runner.py"
+  [evaluate/runner.py]="tests/evaluate/test_runner_rules.py"
+  [evaluate/selection.py]="tests/evaluate/test_selection.py"
   [sim/success.py]="tests/sim/test_success.py"
   [lang/describe.py]="tests/lang/test_describe.py tests/lang/test_properties.py tests/grounding/test_resolve.py"
   [lang/tokenize.py]="tests/lang/test_tokenize.py tests/lang/test_properties.py"
@@ -36,6 +37,9 @@ declare -A TESTS=(
   [grounding/*]="tests/grounding"
   [grounding/resolve.py]="tests/grounding/test_resolve.py"
   [grounding/colors.py]="tests/grounding/test_colors.py"
+  [grounding/parser.py]="tests/grounding/test_parser.py"
+  [grounding/train.py]="tests/grounding/test_train.py"
+  [grounding/env.py]="tests/grounding/test_env.py"
 )
 ORDER=(evaluate/metrics.py evaluate/runner.py sim/success.py lang/describe.py lang/tokenize.py
        data/shards.py perception/detection.py policy/primitives.py policy/losses.py grounding/*)

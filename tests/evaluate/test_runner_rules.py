@@ -1,0 +1,554 @@
+"""The runner's rules (evaluate/runner.py), decided with fakes (tests/evaluate/fakes.py) in
+milliseconds: a sub-task ends on the step the policy says done or at its step limit (a
+time-out fails whatever the physics says), the pick is judged 20 steps after it ends and the
+pour 10 steps after, a blow-up ends the episode, a sentence that fits no object is refused
+before any step (a failure), and success is judged against the objects the sentences name.
+Expected step counts are hand-added from the rule (pick + 20 + pour + 10)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+from torch import nn
+
+import langpolicy.evaluate.runner as runner
+from evaluate.fakes import FakeEnv, FakeGrounder, FakePerception, FakePolicy, belief
+from langpolicy.errors import InvalidInputError
+from langpolicy.evaluate.runner import RunnerConfig, generated_texts, run_episode, step_limits
+from langpolicy.policy.base import ActOutput, PolicyModule
+from langpolicy.sim.env import ACTION_HIGH, ACTION_LOW
+from langpolicy.sim.scene import Scene, sample_scene
+
+SEED = 1_000_006  # cup-red, cup-blue, bowl-small-square-yellow; task: cup-red, yellow, "some"
+PICK_TEXT, POUR_TEXT = "fetch the azure mug", "tip every bit into the lemon basin"  # user words
+GROUNDER = FakeGrounder(
+    {
+        PICK_TEXT: belief(PICK_TEXT, kind="cup", color="blue"),
+        POUR_TEXT: belief(POUR_TEXT, kind="bowl", color="yellow", quantity="all"),
+        "grab the green cup": belief("grab the green cup", kind="cup", color="green"),
+        "grab the cup": belief("grab the cup", kind="cup"),
+        "grab the red cup": belief("grab the red cup", kind="cup", color="red"),
+    }
+)
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    s = sample_scene(SEED)
+    assert s.ids == ("cup-red", "cup-blue", "bowl-small-square-yellow")
+    assert (s.task.cup, s.task.bowl, s.task.quantity) == (
+        "cup-red",
+        "bowl-small-square-yellow",
+        "some",
+    )
+    return s
+
+
+def _run(
+    scene: Scene,
+    policy: FakePolicy,
+    env: FakeEnv,
+    pick: int = 8,
+    pour: int = 8,
+    grounding: str = "off",
+    perception: FakePerception | None = None,
+    **kw: Any,
+) -> runner.EpisodeOutcome:
+    cfg = RunnerConfig(max_pick_steps=pick, max_pour_steps=pour, grounding=grounding)  # type: ignore[arg-type]
+    kw.setdefault("grounder", GROUNDER)
+    perception = perception or FakePerception()
+    return run_episode(policy, scene, perception, cfg=cfg, env=env, **kw)  # type: ignore[arg-type]
+
+
+def test_each_subtask_ends_on_the_step_the_policy_says_done(scene: Scene) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)
+    policy = FakePolicy({"pick": 5, "pour": 3})
+    perception = FakePerception()
+    out = _run(scene, policy, env, perception=perception)
+    assert out.seed == SEED and perception.images == [(320, 569, 3)] * 2  # each start's image
+    assert (out.pick.steps, out.pour.steps if out.pour else None) == (5, 3)
+    assert not out.pick.timed_out and out.pour is not None and not out.pour.timed_out
+    assert out.status == "ok" and out.pick_success and out.pour_success and out.seq_success
+    assert env.steps == 5 + 20 + 3 + 10 and len(policy.acts) == 8
+    assert [s for s, _ in policy.resets] == list(generated_texts(scene))  # the seed's own
+    assert len(out.pick.states) == 6 and len(out.pick.tools) == 5 and out.mode == "cl"
+
+
+@pytest.mark.parametrize(
+    ("done_at", "steps", "timed_out"), [(7, 7, False), (8, 8, False), (9, 8, True), (None, 8, True)]
+)
+def test_the_pick_step_limit_on_both_sides(
+    scene: Scene, done_at: int | None, steps: int, timed_out: bool
+) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)  # the physics says success throughout
+    out = _run(scene, FakePolicy({"pick": done_at, "pour": 2}), env, pick=8)
+    assert out.pick.steps == steps and out.pick.timed_out is timed_out
+    assert out.pick_success is not timed_out  # a time-out fails whatever the physics says
+    assert out.pour_success and out.seq_success is not timed_out
+    assert out.status == ("timeout" if timed_out else "ok")
+    assert env.steps == steps + 20 + 2 + 10
+
+
+@pytest.mark.parametrize(("done_at", "steps", "timed_out"), [(6, 6, False), (7, 6, True)])
+def test_the_pour_step_limit_on_both_sides(
+    scene: Scene, done_at: int, steps: int, timed_out: bool
+) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)
+    out = _run(scene, FakePolicy({"pick": 2, "pour": done_at}), env, pour=6)
+    assert out.pour is not None and out.pour.steps == steps and out.pour.timed_out is timed_out
+    assert out.pick_success and out.pour_success is not timed_out
+    assert out.status == ("timeout" if timed_out else "ok")
+
+
+@pytest.mark.parametrize(("pick_from", "ok"), [(24, True), (25, True), (26, False)])
+def test_the_pick_is_judged_after_the_second_that_follows_it(
+    scene: Scene, pick_from: int, ok: bool
+) -> None:
+    """Pick done at step 5: the hold ends at env step 25, where the flag is read."""
+    out = _run(scene, FakePolicy({"pick": 5, "pour": 3}), FakeEnv(pick_from=pick_from))
+    assert out.pick_success is ok
+
+
+@pytest.mark.parametrize(("pour_from", "ok"), [(38, True), (39, False)])
+def test_the_pour_is_judged_after_half_a_second_of_settling(
+    scene: Scene, pour_from: int, ok: bool
+) -> None:
+    """Pour done at env step 5 + 20 + 3 = 28; the particles settle until step 38."""
+    env = FakeEnv(pick_from=1, pour_from=pour_from)
+    out = _run(scene, FakePolicy({"pick": 5, "pour": 3}), env)
+    assert out.pour_success is ok and env.steps == 38
+
+
+@pytest.mark.parametrize("far", [10.0, -10.0])  # beyond every joint limit and the gripper's
+def test_the_targets_sent_are_clipped_to_the_action_limits(scene: Scene, far: float) -> None:
+    env = FakeEnv()
+    _run(scene, FakePolicy({"pick": 2, "pour": 2}, target=np.full(7, far)), env)
+    edge = ACTION_HIGH if far > 0 else ACTION_LOW
+    for a in env.actions:  # the sub-tasks' targets and the held ones alike
+        np.testing.assert_array_equal(a, edge)
+
+
+@pytest.mark.parametrize("offset", [20.0, -20.0])
+def test_the_held_target_is_the_state_the_subtask_ended_in_clipped(
+    scene: Scene, offset: float
+) -> None:
+    env = FakeEnv(offset=offset)  # the state drifts past the limits
+    _run(scene, FakePolicy({"pick": 2, "pour": 2}, target=np.zeros(7)), env)
+    edge = ACTION_HIGH if offset > 0 else ACTION_LOW
+    held = env.actions[2 : 2 + 20] + env.actions[2 + 20 + 2 :]
+    assert len(held) == 20 + 10
+    for a in held:
+        np.testing.assert_array_equal(a, edge)
+
+
+@pytest.mark.parametrize(
+    ("blow_at", "pick_steps", "pour_steps"),
+    [(3, 3, None), (5, 5, None), (5 + 20, 5, None), (5 + 20 + 2, 5, 2), (5 + 20 + 3 + 10, 5, 3)],
+)
+def test_a_blow_up_ends_the_episode_as_a_failure(
+    scene: Scene, blow_at: int, pick_steps: int, pour_steps: int | None
+) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1, blow_at=blow_at)
+    out = _run(scene, FakePolicy({"pick": 5, "pour": 3}), env)
+    assert out.status == "blowup" and env.steps == blow_at
+    assert out.pick.steps == pick_steps and out.pour_success is False and not out.seq_success
+    assert (out.pour.steps if out.pour else None) == pour_steps
+    assert out.particles == {}
+    assert out.pick.timed_out is False  # a blown-up sub-task did not time out
+    if pour_steps is None:
+        assert out.pick_success is False and out.pour is None
+
+
+def test_the_particles_are_read_after_settling(scene: Scene) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)
+    out = _run(scene, FakePolicy({"pick": 2, "pour": 2}), env)
+    assert out.particles == env.particles
+    record = out.to_json()
+    assert record["poured_fraction"] == 20 / 24 and record["particles_in_cup"] == 4
+
+
+def test_a_sentence_that_fits_no_object_is_refused_before_any_step(scene: Scene) -> None:
+    env = FakeEnv(pick_from=1, pour_from=1)
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(
+        scene, policy, env, grounding="instruction", pick_text="grab the green cup",
+        pour_text=POUR_TEXT,
+    )  # fmt: skip
+    assert out.status == "refused" and env.steps == 0 and policy.resets == []
+    assert out.pick_success is False and out.pour_success is False and not out.seq_success
+    assert out.pick.text == "grab the green cup" and out.pour is not None
+    assert out.pour.text == POUR_TEXT
+    assert out.grounding["pick"]["status"] == "no_match" and out.grounding["pour"]["status"] == "ok"
+    assert out.to_json()["pick_grounding"] == "no_match"
+    assert (out.cup, out.bowl, out.quantity) == (
+        scene.task.cup,
+        scene.task.bowl,
+        scene.task.quantity,
+    )
+
+
+def test_an_ambiguous_sentence_is_refused_too_and_force_runs_it(scene: Scene) -> None:
+    texts = {"pick_text": "grab the cup", "pour_text": POUR_TEXT}
+    for grounding in ("instruction", "check"):
+        out = _run(
+            scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding=grounding, **texts
+        )
+        assert out.status == "refused" and out.grounding["pick"]["status"] == "ambiguous"
+    env = FakeEnv(pick_from=1, pour_from=1)
+    forced = _run(scene, FakePolicy({"pick": 1, "pour": 1}), env, grounding="instruction",
+                  force=True, **texts)  # fmt: skip
+    assert forced.status == "ok" and env.steps == 1 + 20 + 1 + 10
+    assert forced.grounding["pick"]["status"] == "ambiguous"
+
+
+def test_with_grounding_off_no_sentence_is_grounded(scene: Scene) -> None:
+    texts = {"pick_text": "grab the green cup", "pour_text": POUR_TEXT}
+    policy, nothing = FakePolicy({"pick": 1, "pour": 1}), FakeGrounder({})  # reads no sentence
+    out = _run(scene, policy, FakeEnv(), grounding="off", grounder=nothing, **texts)
+    assert out.status == "ok" and out.grounding == {} and out.cup == scene.task.cup
+
+
+def test_success_is_judged_against_the_objects_the_sentences_name(scene: Scene) -> None:
+    perception = FakePerception()
+    cfg = RunnerConfig(max_pick_steps=4, max_pour_steps=4)
+    out = run_episode(
+        FakePolicy({"pick": 2, "pour": 2}), scene, perception, pick_text=PICK_TEXT,  # type: ignore[arg-type]
+        pour_text=POUR_TEXT, cfg=cfg, env=FakeEnv(), grounder=GROUNDER,  # type: ignore[arg-type]
+    )  # fmt: skip
+    assert (out.cup, out.bowl, out.quantity) == ("cup-blue", "bowl-small-square-yellow", "all")
+    # perception is asked about the sentence's objects: "" while grounding, then the targets
+    assert perception.targets == ["", "cup-blue", "bowl-small-square-yellow"]
+    scene_judged = run_episode(
+        FakePolicy({"pick": 2, "pour": 2}), scene, FakePerception(), pick_text=PICK_TEXT,  # type: ignore[arg-type]
+        pour_text=POUR_TEXT, cfg=cfg, env=FakeEnv(), grounder=GROUNDER, judge="scene",  # type: ignore[arg-type]
+    )  # fmt: skip
+    assert (scene_judged.cup, scene_judged.quantity) == ("cup-red", "some")
+
+
+def test_without_sentences_the_judge_is_the_scene(scene: Scene) -> None:
+    texts = generated_texts(scene)
+    grounder = FakeGrounder(
+        {texts[0]: belief(texts[0], kind="cup", color="blue"),  # misread on purpose
+         texts[1]: belief(texts[1], kind="bowl", quantity="all")}
+    )  # fmt: skip
+    out = _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding="check",
+               grounder=grounder)  # fmt: skip
+    assert out.status == "ok" and (out.cup, out.quantity) == ("cup-red", "some")
+
+
+def test_a_judge_that_does_not_exist_is_refused(scene: Scene) -> None:
+    with pytest.raises(InvalidInputError, match=r"^unknown judge 'teacher'; valid: 'sentence'"):
+        _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), judge="teacher")
+
+
+@pytest.mark.parametrize("grounding", ["instruction", "check"])
+def test_the_policy_reads_the_grounded_instruction_or_the_users_words(
+    scene: Scene, grounding: str
+) -> None:
+    from langpolicy.evaluate.sentences import perceive
+    from langpolicy.grounding.resolve import ground
+
+    env = FakeEnv()
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, env, grounding=grounding, pick_text=PICK_TEXT, pour_text=POUR_TEXT)
+    env.reset(options={"scene": scene})
+    seen = perceive(env, FakePerception())  # type: ignore[arg-type]
+    want = {k: ground(GROUNDER.table[t], k, seen).instruction for k, t in
+            (("pick", PICK_TEXT), ("pour", POUR_TEXT))}  # fmt: skip
+    assert want["pick"] and want["pick"] != PICK_TEXT
+    read = [text for text, _ in policy.resets]
+    assert read == (
+        [want["pick"], want["pour"]] if grounding == "instruction" else [PICK_TEXT, POUR_TEXT]
+    )
+    assert [obs["instruction"] for obs in policy.acts] == read
+    assert (out.pick.text, out.pour.text if out.pour else None) == (PICK_TEXT, POUR_TEXT)
+
+
+def test_the_attended_object_is_the_one_with_the_most_attention(scene: Scene) -> None:
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, FakeEnv())
+    assert out.pick.attended == "cup-blue"  # 0.7 on the second candidate
+    assert out.pick.candidate_ids == scene.ids and out.pick.attention == policy.attention
+    policy.has_attention = False  # a variant without attention attends to nothing
+    assert _run(scene, policy, FakeEnv()).pick.attended == ""
+
+
+def test_the_policy_is_given_the_observation_of_its_subtask(scene: Scene) -> None:
+    policy = FakePolicy({"pick": 2, "pour": 2})
+    _run(scene, policy, FakeEnv())
+    (_, pick_obs), (_, pour_obs) = policy.resets
+    assert pick_obs["subtask"] == 0 and pour_obs["subtask"] == 1 and "image" in pick_obs
+    np.testing.assert_array_equal(pick_obs["state"], np.full(7, 0.25))  # the reset state
+    np.testing.assert_array_equal(policy.acts[1]["state"], np.full(7, 0.26))  # after a step
+    np.testing.assert_array_equal(pour_obs["state"], np.full(7, 0.27))  # the held state
+    assert "image" not in policy.acts[0]
+
+
+def test_gt_mode_gives_the_recorded_states_then_the_last_one(scene: Scene) -> None:
+    feeds = {"pick": np.array([[0.1] * 7, [0.2] * 7]), "pour": np.array([[0.5] * 7])}
+    policy = FakePolicy({"pick": None, "pour": None})
+    out = _run(scene, policy, FakeEnv(), pick=4, pour=2, gt_states=feeds)
+    given = [float(obs["state"][0]) for obs in policy.acts]
+    assert given == [0.1, 0.2, 0.2, 0.2, 0.5, 0.5] and out.mode == "gt"
+    assert [float(obs["state"][0]) for _, obs in policy.resets] == [0.1, 0.5]
+
+
+@pytest.mark.parametrize(
+    ("states", "match"),
+    [
+        ({"pick": np.zeros((2, 7))}, "'pour'"),
+        ({"pick": np.zeros((2, 6)), "pour": np.zeros((2, 7))}, r"\(T >= 1, 7\)"),
+        ({"pick": np.zeros((0, 7)), "pour": np.zeros((2, 7))}, r"\(T >= 1, 7\)"),
+        ({"pick": np.zeros(7), "pour": np.zeros((2, 7))}, r"\(T >= 1, 7\)"),
+        ({"pick": np.zeros((1, 7)), "pour": np.zeros((1, 7, 1))}, r"gt_states\['pour'\]"),
+    ],
+)
+def test_recorded_states_of_the_wrong_shape_are_refused(
+    scene: Scene, states: dict[str, np.ndarray], match: str
+) -> None:
+    with pytest.raises(InvalidInputError, match=match):
+        _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), gt_states=states)
+
+
+def test_one_recorded_state_per_subtask_is_enough(scene: Scene) -> None:
+    feeds = {"pick": np.zeros((1, 7)), "pour": np.zeros((1, 7))}
+    assert _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), gt_states=feeds).mode == "gt"
+
+
+def test_the_observer_sees_every_control_step_but_not_the_held_ones(scene: Scene) -> None:
+    seen: list[tuple[str, float, int]] = []
+    fake = FakeEnv()
+
+    def observer(name: str, env: Any, out: Any, slots: Any) -> None:
+        assert env is fake
+        seen.append((name, float(out.phi), len(slots.ids)))
+
+    _run(scene, FakePolicy({"pick": 2, "pour": 3}), fake, observer=observer)
+    assert seen == [("pick", 0.0, 6), ("pick", 1.0, 6)] + [("pour", 0.0, 6)] * 2 + [
+        ("pour", 1.0, 6)
+    ]
+
+
+def test_a_given_sentence_replaces_only_its_own(scene: Scene) -> None:
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, FakeEnv(), pick_text="grab the red cup")
+    assert out.pick.text == "grab the red cup" and out.pour is not None
+    assert out.pour.text == generated_texts(scene)[1]
+    out = _run(scene, policy, FakeEnv(), pour_text=POUR_TEXT)
+    assert out.pick.text == generated_texts(scene)[0]
+
+
+def test_without_an_env_one_is_made_with_room_for_both_limits(
+    scene: Scene, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    made: list[Any] = []
+
+    def make(config: Any, render_mode: Any = "the env's default") -> FakeEnv:
+        made.append((config, render_mode))
+        return FakeEnv()
+
+    monkeypatch.setattr(runner, "TabletopEnv", make)
+    cfg = RunnerConfig(max_pick_steps=7, max_pour_steps=9, grounding="off", lighting="heldout")
+    run_episode(FakePolicy({"pick": 1, "pour": 1}), scene, FakePerception(), cfg=cfg)  # type: ignore[arg-type]
+    ((config, render_mode),) = made
+    assert (config.max_steps, config.lighting, render_mode) == (7 + 9 + 100, "heldout", None)
+
+
+@pytest.mark.parametrize(("pick", "pour"), [(0, 1), (1, 0), (-1, 5)])
+def test_step_limits_below_one_are_refused(pick: int, pour: int) -> None:
+    with pytest.raises(InvalidInputError, match="step limits must be >= 1"):
+        RunnerConfig(max_pick_steps=pick, max_pour_steps=pour)
+
+
+def test_the_smallest_step_limits_and_the_defaults() -> None:
+    cfg = RunnerConfig(max_pick_steps=1, max_pour_steps=1)
+    assert (cfg.max_pick_steps, cfg.max_pour_steps) == (1, 1)
+    default = RunnerConfig()
+    assert (default.max_pick_steps, default.max_pour_steps) == (250, 320)  # docs/benchmark.md
+    assert default.phi_done == 0.95 and default.grounding == "instruction"
+    with pytest.raises(InvalidInputError, match=r"^unknown grounding mode 'maybe'; valid: "):
+        RunnerConfig(grounding="maybe")  # type: ignore[arg-type]
+
+
+def test_step_limits_come_from_the_checkpoint_or_the_defaults() -> None:
+    assert step_limits({}) == (250, 320)
+    assert step_limits({"max_pick_steps": "90", "max_pour_steps": 130.0}) == (90, 130)
+    assert step_limits({"max_pick_steps": 90}) == (90, 320)
+    assert step_limits({"max_pour_steps": 7}) == (250, 7)
+
+
+def test_held_out_words_give_the_held_out_sentences() -> None:
+    scene = sample_scene(1_000_003)
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, FakeEnv(), heldout_words=True)
+    heldout = generated_texts(scene, heldout=True)
+    plain = generated_texts(scene)
+    assert heldout[0] != plain[0] and heldout[1] != plain[1]  # this seed's both differ
+    assert (out.pick.text, out.pour.text if out.pour else None) == heldout
+    assert [t for t, _ in policy.resets] == list(heldout)
+
+
+def test_one_given_sentence_makes_the_sentences_the_judge(scene: Scene) -> None:
+    cfg = RunnerConfig(max_pick_steps=2, max_pour_steps=2)
+    generated = generated_texts(scene)[1]
+    grounder = FakeGrounder(
+        {PICK_TEXT: GROUNDER.table[PICK_TEXT], generated: belief(generated, kind="bowl")}
+    )
+    out = run_episode(
+        FakePolicy({"pick": 1, "pour": 1}), scene, FakePerception(), pick_text=PICK_TEXT,  # type: ignore[arg-type]
+        cfg=cfg, env=FakeEnv(), grounder=grounder,  # type: ignore[arg-type]
+    )  # fmt: skip
+    assert out.cup == "cup-blue"  # judged against the pick sentence given
+
+
+def test_a_forced_sentence_that_fits_no_single_object_keeps_the_seeds_target(scene: Scene) -> None:
+    texts = {"pick_text": "grab the cup", "pour_text": "grab the green cup"}  # ambiguous, no match
+    out = _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding="check",
+               force=True, judge="sentence", **texts)  # fmt: skip
+    assert out.status == "ok"
+    assert (out.cup, out.bowl, out.quantity) == (scene.task.cup, scene.task.bowl, "some")
+
+
+def test_the_probe_follows_the_judged_objects_and_the_push(scene: Scene) -> None:
+    import dataclasses
+
+    from langpolicy.sim.variation import Push
+
+    closing = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # over cup-blue (x 0.1), closed
+    cfg = RunnerConfig(max_pick_steps=3, max_pour_steps=3, push=Push())
+    env = FakeEnv(left_from=2 + 20 + 3 + 4)  # a particle leaves on the 4th settling step
+    out = run_episode(
+        FakePolicy({"pick": 2, "pour": 3}, target=closing), scene, FakePerception(),  # type: ignore[arg-type]
+        pick_text=PICK_TEXT, pour_text=POUR_TEXT, cfg=cfg, env=env, grounder=GROUNDER,  # type: ignore[arg-type]
+    )  # fmt: skip
+    grasp = out.events["grasp"]
+    assert grasp["target"] == "cup-blue" and grasp["step"] == 1 and grasp["correct"]
+    assert grasp["dst_cm"] == 0.0
+    assert out.events["push"] == {"step": 1, "wrench": [1.0, 2.0, 0.0]}
+    assert out.events["pour_event"]["step"] == 4  # counted within the settling
+    assert out.events["pour_event"]["target"] == "bowl-small-square-yellow"
+    assert len(out.pour.tools) == 3 if out.pour else False  # no tool point while settling
+    again = run_episode(
+        FakePolicy({"pick": 2, "pour": 3}, target=closing), scene, FakePerception(),  # type: ignore[arg-type]
+        pick_text=PICK_TEXT, pour_text=POUR_TEXT, env=FakeEnv(), grounder=GROUNDER,  # type: ignore[arg-type]
+        cfg=dataclasses.replace(cfg, push=None),
+    )  # fmt: skip
+    assert again.events["push"] is None and again.events["pour_event"] is None
+
+
+def test_the_recorded_states_are_the_simulated_ones_from_the_start(scene: Scene) -> None:
+    out = _run(scene, FakePolicy({"pick": 2, "pour": 1}), FakeEnv())
+    assert out.pick.states == [[0.25] * 7, [0.26] * 7, [0.27] * 7]
+    assert out.pour is not None and out.pour.states == [[0.27] * 7, [0.28] * 7]
+    assert out.pick.tools == [[0.26] * 3, [0.27] * 3]
+
+
+def test_a_refused_episode_records_that_nothing_moved(scene: Scene) -> None:
+    out = _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding="instruction",
+               pick_text="grab the green cup", pour_text=POUR_TEXT)  # fmt: skip
+    for sub in (out.pick, out.pour):
+        assert sub is not None
+        assert (sub.steps, sub.timed_out, sub.attended, sub.states, sub.tools) == (
+            0,
+            False,
+            "",
+            [],
+            [],
+        )
+        assert (sub.candidate_ids, sub.attention) == ((), {})
+    assert out.events == {"grasp": None, "pour_event": None, "push": None}
+    assert out.mode == "cl" and out.particles == {} and out.seed == SEED
+
+
+class _Plain:
+    """A protocol policy with neither `attention` nor `has_attention`."""
+
+    def reset(self, instruction: str, observation: Any) -> None:
+        pass
+
+    def act(self, observation: Any) -> Any:
+        from langpolicy.evaluate.protocol import Action
+
+        return Action(np.full(7, 0.5), True)
+
+
+class _Attending(_Plain):
+    def __init__(self) -> None:
+        self.attention = {"cup-red": 0.2, "bowl-small-square-yellow": 0.8}
+
+
+def test_a_policy_without_attention_attends_to_nothing(scene: Scene) -> None:
+    out = _run(scene, _Plain(), FakeEnv())  # type: ignore[arg-type]
+    assert out.pick.attention == {} and out.pick.attended == ""
+    attending = _run(scene, _Attending(), FakeEnv())  # type: ignore[arg-type]
+    assert attending.pick.attended == "bowl-small-square-yellow"  # has_attention by default
+
+
+def test_an_observer_of_a_plain_policy_gets_its_target_and_uniform_attention(scene: Scene) -> None:
+    outs: list[Any] = []
+    _run(scene, _Plain(), FakeEnv(), observer=lambda n, e, o, s: outs.append(o))  # type: ignore[arg-type]
+    first = outs[0]
+    np.testing.assert_array_equal(first.target, np.full(7, 0.5))
+    np.testing.assert_array_equal(first.trajectory, np.full((1, 7), 0.5))
+    np.testing.assert_allclose(first.attention, [1 / 3] * 3 + [0.0] * 3)
+    assert first.phi == 1.0
+
+
+class _Module(PolicyModule):
+    """A PolicyModule whose phase rises 0.9499 -> 0.95 on the `edge`-th act."""
+
+    def __init__(self, edge: int) -> None:
+        nn.Module.__init__(self)
+        self.edge, self.k, self.outputs = edge, 0, []
+
+    def reset(self, features: Any, mask: Any, sentence: str, state: Any) -> np.ndarray:
+        self.k = 0
+        return np.array([0.6, 0.4, 0.0, 0.0, 0.0, 0.0])
+
+    def act(self, state: Any, horizon: int = 20) -> ActOutput:
+        self.k += 1
+        phi = 0.95 if self.k >= self.edge else 0.9499
+        out = ActOutput(np.asarray(state) + 0.01, np.zeros(6), phi, np.zeros((1, 7)))
+        self.outputs.append(out)
+        return out
+
+
+@pytest.mark.parametrize(("phi_done", "steps"), [(0.95, 3), (0.9501, 5)])
+def test_a_policy_module_is_done_when_its_phase_reaches_phi_done(
+    scene: Scene, phi_done: float, steps: int
+) -> None:
+    module = _Module(edge=3)
+    seen: list[Any] = []
+    cfg = RunnerConfig(max_pick_steps=5, max_pour_steps=5, phi_done=phi_done, grounding="off")
+    out = run_episode(module, scene, FakePerception(), cfg=cfg, env=FakeEnv(),  # type: ignore[arg-type]
+                      observer=lambda n, e, o, s: seen.append(o))  # fmt: skip
+    assert out.pick.steps == steps and out.pick.timed_out is (steps == 5)
+    assert out.pick.attention == {"cup-red": 0.6, "cup-blue": 0.4, "bowl-small-square-yellow": 0.0}
+    assert out.pick.attended == "cup-red"
+    assert seen[:steps] == module.outputs[:steps]  # the module's own outputs, not rebuilt
+
+
+def test_a_sentence_grounded_to_a_detection_of_no_scene_object_keeps_the_seeds_target(
+    scene: Scene,
+) -> None:
+    """The green cup is a detection that matches no object: it cannot be judged against."""
+    perception = FakePerception(extra=("unmatched:cup-green",))
+    texts = {"pick_text": "grab the green cup", "pour_text": POUR_TEXT}
+    policy = FakePolicy({"pick": 1, "pour": 1})
+    out = _run(scene, policy, FakeEnv(), grounding="instruction", perception=perception, **texts)
+    assert out.grounding["pick"]["target"] == "unmatched:cup-green" and out.status == "ok"
+    assert out.cup == scene.task.cup and out.bowl == scene.task.bowl
+    assert perception.targets[1] == scene.task.cup
+
+
+def test_a_pour_sentence_naming_another_bowl_is_judged_against_that_bowl() -> None:
+    scene = sample_scene(1_000_003)  # the task's bowl is the pink one; a green one stands by
+    assert scene.task.bowl == "bowl-small-square-pink" and "bowl-small-round-green" in scene.ids
+    text = "pour a little into the green bowl"
+    grounder = FakeGrounder({text: belief(text, kind="bowl", color="green", quantity="some"),
+                             PICK_TEXT: belief(PICK_TEXT, kind="cup")})  # fmt: skip
+    out = _run(scene, FakePolicy({"pick": 1, "pour": 1}), FakeEnv(), grounding="check",
+               pick_text=PICK_TEXT, pour_text=text, grounder=grounder)  # fmt: skip
+    assert (out.cup, out.bowl, out.quantity) == ("cup-red", "bowl-small-round-green", "some")
