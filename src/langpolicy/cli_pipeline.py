@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from langpolicy.cli_args import minutes_arg, no_progress_arg, positive_int, seed_arg, workers_arg
+from langpolicy.cli_args import no_progress_arg, positive_int, seed_arg, workers_arg
 from langpolicy.cli_scale import add_backend_args, add_device_arg, backend_of
 
 
@@ -98,7 +98,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         from langpolicy.reproduce import reproduce
 
         for flag, value in (
-            ("--budget-minutes", args.budget_minutes),
+            ("--seeds", args.seeds),
             ("--data", args.data),
             ("--detector", args.detector),
             ("--rows", args.rows),
@@ -113,7 +113,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         args.table,
         args.out,
         args.scale,
-        budget_minutes=args.budget_minutes,
+        **({} if args.seeds is None else {"seeds": args.seeds}),
         results_dir=args.results,
         workers=args.workers,
         progress=not args.no_progress,
@@ -184,11 +184,12 @@ def add_pipeline_parsers(sub: Any) -> None:
     )
     p.add_argument("--out", required=True, metavar="DIR", help="runs, data and detector")
     p.add_argument(
-        "--budget-minutes",
-        type=minutes_arg,
-        default=0.0,
-        metavar="M",
-        help="tables: wall-clock training budget per row, on top of the scale's steps (0: none)",
+        "--seeds",
+        type=seed_list,
+        default=None,
+        metavar="LIST",
+        help="tables: the training seeds of every row, e.g. 0-2 (default: 0,1,2); a row's "
+        "budget is the scale's steps, never wall clock",
     )
     p.add_argument(
         "--results",
@@ -223,18 +224,26 @@ def add_pipeline_parsers(sub: Any) -> None:
     p.set_defaults(func=cmd_reproduce)
 
 
-def row_list(text: str) -> list[int]:
-    """'7-11,13' -> [7, 8, 9, 10, 11, 13] (argparse type for --rows)."""
+def _number_list(text: str, low: int, what: str) -> list[int]:
+    """'7-11,13' -> [7, 8, 9, 10, 11, 13], every number >= low (argparse type)."""
     out: list[int] = []
     try:
         for part in text.split(","):
             lo, sep, hi = part.strip().partition("-")
             first, last = int(lo), int(hi) if sep else int(lo)
-            if first < 1 or last < first:
+            if first < low or last < first:
                 raise ValueError(part)
             out.extend(range(first, last + 1))
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected row numbers from 1 like 7-11,13, got {text!r}"
-        ) from None
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
     return out
+
+
+def row_list(text: str) -> list[int]:
+    """'7-11,13' -> [7, 8, 9, 10, 11, 13] (argparse type for --rows)."""
+    return _number_list(text, 1, "row numbers from 1 like 7-11,13")
+
+
+def seed_list(text: str) -> list[int]:
+    """'0-2' -> [0, 1, 2] (argparse type for --seeds); repeats are refused by the tables."""
+    return _number_list(text, 0, "training seeds from 0 like 0-2 or 0,1,2")

@@ -1,10 +1,13 @@
-"""`reproduce tableN` at a tiny fake scale: rows cached by the hash of their config and data,
-finished rows skipped, a killed table continued; the budget; the paper's figures; the CLI."""
+"""`reproduce tableN` at a tiny fake scale: every row trained once per training seed (the
+seed in the run's key and passed to the trainer), runs cached by the hash of their config,
+seed and data, finished runs skipped, a killed table or evaluation continued, budgets in
+steps only, the shipped policy's rows; the paper's figures; the CLI."""
 
 from __future__ import annotations
 
 import json
 import re
+import statistics
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -20,7 +23,7 @@ from langpolicy.policy.variants import VARIANTS
 from langpolicy.reproduce import runs, tables
 from langpolicy.reproduce.paper import PAPER_FIGURES
 from langpolicy.reproduce.rows import TABLES, Row, check_tables
-from langpolicy.reproduce.scale import ReproduceScale
+from langpolicy.reproduce.scale import ReproduceError, ReproduceScale
 
 from .fakes import metrics
 
@@ -70,6 +73,7 @@ class Fakes:
     def __init__(self, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
         self.digest = "data-1"
         self.trained: list[str] = []
+        self.seeds: list[int] = []
         self.evaluated: list[tuple[str, str]] = []
         self.fail_at: int | None = None
         detector = tmp_path / "detector.safetensors"
@@ -84,6 +88,7 @@ class Fakes:
 
         def counting_init(trainer: Any, cfg: Any, *a: Any, **kw: Any) -> None:
             self.trained.append(cfg.policy.variant)
+            self.seeds.append(cfg.seed)
             original(trainer, cfg, *a, **kw)
 
         monkeypatch.setattr(train_module.Trainer, "__init__", counting_init)
@@ -102,11 +107,14 @@ def fakes(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Fakes:
     return Fakes(monkeypatch, tmp_path)
 
 
-def _run(table: str, tmp_path: Path, **kw: Any) -> tables.TableResult:
+def _run(
+    table: str, tmp_path: Path, seeds: tuple[int, ...] = (0,), **kw: Any
+) -> tables.TableResult:
     return tables.reproduce_table(
         table,
         tmp_path / "out",
         TINY,
+        seeds=seeds,
         results_dir=tmp_path / "results",
         workers=1,
         progress=False,
@@ -115,24 +123,63 @@ def _run(table: str, tmp_path: Path, **kw: Any) -> tables.TableResult:
     )
 
 
-def test_table3_trains_ours_once_and_evaluates_each_condition(fakes: Fakes, tmp_path: Path) -> None:
-    result = _run("table3", tmp_path)
-    assert fakes.trained == ["ours"]
-    assert len(fakes.evaluated) == 3 and len({run for run, _ in fakes.evaluated}) == 1
-    assert result.rows == {
-        "normal": "trained",
-        "illumination": "evaluated",
-        "heldout_words": "evaluated",
-    }
+def test_table3_trains_ours_once_per_seed_and_evaluates_each_condition(
+    fakes: Fakes, tmp_path: Path
+) -> None:
+    result = _run("table3", tmp_path, seeds=(0, 1))
+    assert fakes.trained == ["ours", "ours"] and fakes.seeds == [0, 1]
+    runs_used = {run for run, _ in fakes.evaluated}
+    assert len(fakes.evaluated) == 3 * 2 + 3 and len(runs_used) == 3  # 2 seeds + the shipped
+    assert result.rows["normal@0"] == "trained" and result.rows["illumination@1"] == "evaluated"
+    assert result.rows["shipped-heldout_words@shipped"] == "evaluated"
     saved = json.loads((tmp_path / "results" / "table3.json").read_text())
-    assert [r["status"] for r in saved["rows"]] == ["done"] * 3
-    assert saved["rows"][1]["paper"]["Seq"] == 0.62 and saved["rows"][1]["n"] == 3
-    run = tmp_path / "out" / "runs" / saved["rows"][0]["run"]
-    assert json.loads((run / "spec.json").read_text())["data"] == "data-1"
-    assert (run / "eval" / "cl-illumination-detector" / "metrics.json").is_file()
+    assert [r["status"] for r in saved["rows"]] == ["done"] * 6
+    row = saved["rows"][1]
+    assert row["paper"]["Seq"] == 0.62 and [s["n"] for s in row["seeds"]] == [3, 3]
+    seq = [s["values"]["Seq"]["rate"] for s in row["seeds"]]
+    assert row["values"]["Seq"]["mean"] == pytest.approx(statistics.mean(seq))
+    assert row["values"]["Seq"]["sd"] == pytest.approx(statistics.stdev(seq))
+    a, b = (tmp_path / "out" / "runs" / s["run"] for s in saved["rows"][0]["seeds"])
+    assert a != b and [
+        json.loads((r / "spec.json").read_text())["train"]["seed"] for r in (a, b)
+    ] == [0, 1]
+    assert json.loads((a / "spec.json").read_text())["data"] == "data-1"
+    assert (a / "eval" / "cl-illumination-detector" / "metrics.json").is_file()
     md = (tmp_path / "results" / "table3.md").read_text()
     assert md == result.markdown and "Language (held-out words)" in md
+    assert md.count("| 2 of 2 seeds |") == 3 and md.count("| shipped file |") == 3
+    assert (
+        saved["command"]
+        == f"langpolicy reproduce table3 --scale tiny --out {tmp_path / 'out'} --seeds 0,1"
+    )
     assert (tmp_path / "results" / "table3.png").is_file()
+
+
+def test_seeds_fill_the_table_one_seed_at_a_time(fakes: Fakes, tmp_path: Path) -> None:
+    order = tables.work_order(TABLES["table1"], (0, 1))
+    assert [(i, seed) for i, _, seed in order] == [
+        (0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (5, 0), (6, None), (7, None),
+        (0, 1), (1, 1), (2, 1), (3, 1), (4, 1), (5, 1),
+    ]  # fmt: skip
+    fakes.fail_at = 8  # killed after the first seed of every row and the shipped rows
+    with pytest.raises(KeyboardInterrupt):
+        _run("table1", tmp_path, seeds=(0, 1))
+    saved = json.loads((tmp_path / "results" / "table1.json").read_text())
+    assert [r["status"] for r in saved["rows"]] == ["partial"] * 6 + ["done"] * 2
+    md = (tmp_path / "results" / "table1.md").read_text()
+    assert md.count("| 1 of 2 seeds |") == 6
+
+
+def test_a_row_with_no_finished_seed_is_pending_without_a_figure(
+    fakes: Fakes, tmp_path: Path
+) -> None:
+    fakes.fail_at = 0
+    with pytest.raises(KeyboardInterrupt):
+        _run("table3", tmp_path, seeds=(0, 1, 2))
+    saved = json.loads((tmp_path / "results" / "table3.json").read_text())
+    assert all(r["status"] == "pending" and "values" not in r for r in saved["rows"])
+    md = (tmp_path / "results" / "table3.md").read_text()
+    assert md.count("| pending (0 of 3 seeds) |") == 3 and "no seed finished yet" in md
 
 
 def test_a_second_call_redoes_nothing(fakes: Fakes, tmp_path: Path) -> None:
@@ -149,8 +196,9 @@ def test_rows_that_train_the_same_model_share_its_run_across_tables(
     _run("table3", tmp_path)
     _run("table1", tmp_path)
     assert fakes.trained == ["ours", "full-rnn", "pay-attention"]  # ours: table3's run
-    modes = [m for _, m in fakes.evaluated[3:]]
-    assert modes == ["gt", "cl", "gt", "cl", "gt"]  # ours CL normal was evaluated already
+    modes = [m for _, m in fakes.evaluated[6:]]
+    # ours CL and the shipped policy's CL normal were evaluated for table3 already
+    assert modes == ["gt", "cl", "gt", "cl", "gt", "gt"]
     assert len(list((tmp_path / "out" / "runs").iterdir())) == 3
 
 
@@ -159,13 +207,14 @@ def test_a_killed_table_continues_where_it_stopped(fakes: Fakes, tmp_path: Path)
     with pytest.raises(KeyboardInterrupt):
         _run("table1", tmp_path)
     saved = json.loads((tmp_path / "results" / "table1.json").read_text())
-    assert [r["status"] for r in saved["rows"]] == ["done"] * 3 + ["pending"] * 3
+    assert [r["status"] for r in saved["rows"]] == ["done"] * 3 + ["pending"] * 5
     trained_before = list(fakes.trained)
     fakes.fail_at = None
     result = _run("table1", tmp_path)
     assert fakes.trained == [*trained_before, "ours"]  # pay-attention's run was finished
     assert list(result.rows.values()) == [
-        "cached", "cached", "cached", "evaluated", "trained", "evaluated",
+        "cached", "cached", "cached", "evaluated", "trained", "evaluated", "evaluated",
+        "evaluated",
     ]  # fmt: skip
 
 
@@ -174,19 +223,19 @@ def test_selected_rows_train_alone_and_finished_rows_come_from_the_cache(
 ) -> None:
     first = _run("table1", tmp_path, rows=[3, 4])  # PayAttention! (GT, CL): one run
     assert fakes.trained == ["pay-attention"] and len(fakes.evaluated) == 2
-    assert list(first.rows) == ["pay-attention-gt", "pay-attention-cl"]
+    assert list(first.rows) == ["pay-attention-gt@0", "pay-attention-cl@0"]
     saved = json.loads((tmp_path / "results" / "table1.json").read_text())
-    assert [r["status"] for r in saved["rows"]] == ["pending"] * 2 + ["done"] * 2 + ["pending"] * 2
+    assert [r["status"] for r in saved["rows"]] == ["pending"] * 2 + ["done"] * 2 + ["pending"] * 4
     second = _run("table1", tmp_path, rows=[1, 2])  # another process's share of the table
     assert fakes.trained == ["pay-attention", "full-rnn"]
-    assert second.rows["pay-attention-cl"] == "cached"  # filled in, not redone
+    assert second.rows["pay-attention-cl@0"] == "cached"  # filled in, not redone
     saved = json.loads((tmp_path / "results" / "table1.json").read_text())
-    assert [r["status"] for r in saved["rows"]] == ["done"] * 4 + ["pending"] * 2
+    assert [r["status"] for r in saved["rows"]] == ["done"] * 4 + ["pending"] * 4
 
 
 def test_rows_out_of_range_are_refused_and_the_cli_parses_ranges(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match=r"rows must be numbers from 1 to 6 \(table1 has 6"):
-        tables.reproduce_table("table1", tmp_path / "o", TINY, rows=[7])
+    with pytest.raises(ValueError, match=r"rows must be numbers from 1 to 8 \(table1 has 8"):
+        tables.reproduce_table("table1", tmp_path / "o", TINY, rows=[9])
     assert not (tmp_path / "o").exists()
     args = build_parser().parse_args(
         ["reproduce", "table2", "--scale", "small", "--out", "d", "--rows", "7-9,13"]
@@ -233,36 +282,38 @@ def test_a_run_in_use_by_another_process_is_waited_for(tmp_path: Path) -> None:
     assert len(said) == 1 and not held()
 
 
-def test_other_data_or_another_budget_is_another_run(fakes: Fakes, tmp_path: Path) -> None:
+def test_other_data_another_seed_or_another_config_is_another_run(
+    fakes: Fakes, tmp_path: Path
+) -> None:
     _run("table3", tmp_path)
     fakes.digest = "data-2"
-    _run("table3", tmp_path, budget_minutes=5.0)
+    _run("table3", tmp_path)
     assert fakes.trained == ["ours", "ours"]
     keys = {p.name for p in (tmp_path / "out" / "runs").iterdir()}
     assert len(keys) == 2
     spec = runs.TrainSpec(PolicyConfig(), 10)
     assert spec.key("a") == spec.key("a") != spec.key("b")
-    assert spec.key("a") != replace(spec, budget_minutes=1.0).key("a")
+    assert spec.key("a") != replace(spec, seed=1).key("a")
+    assert spec.key("a") != replace(spec, steps=11).key("a")
     assert spec.key("a") != replace(spec, episodes=3).key("a")
     assert spec.key("a") != replace(spec, policy=PolicyConfig(variant="ff-step")).key("a")
+    assert replace(spec, seed=4).train_config().seed == 4
+    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+        runs.TrainSpec(PolicyConfig(), 10, seed=-1)
+    with pytest.raises(ValueError, match="steps must be an integer >= 1"):
+        runs.TrainSpec(PolicyConfig(), 0)
 
 
-def test_training_options_added_later_leave_cached_runs_their_keys(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
+def test_a_run_has_no_wall_clock_budget_and_old_runs_are_not_reused() -> None:
+    """Version 2 of a run's payload: the steps are the whole budget. A version-1 key (the
+    same config under a 12-minute budget, langpolicy 19b207f) no longer matches."""
     from langpolicy.reproduce.scale import SHIPPED_RECIPE
-    from langpolicy.train import TrainConfig
 
-    spec = runs.TrainSpec(SHIPPED_RECIPE, 12000, budget_minutes=12.0)
-    # the key of this spec before TrainConfig.word_noise existed (langpolicy 5d48f00^)
-    assert spec.key("abc") == "a86ca817143ecacc"
-    assert "word_noise" not in spec.payload("abc")["train"]
-    assert "phase_ceiling" not in spec.payload("abc")["train"]["policy"]
-    ceiled = runs.TrainSpec(replace(SHIPPED_RECIPE, phase_ceiling=2.5), 12000, budget_minutes=12.0)
-    assert ceiled.payload("abc")["train"]["policy"]["phase_ceiling"] == 2.5  # set: in the key
-    noisy = replace(TrainConfig(), word_noise=0.5)
-    monkeypatch.setattr(runs.TrainSpec, "train_config", lambda self: noisy)
-    assert spec.payload("abc")["train"]["word_noise"] == 0.5  # set: it enters the key
+    spec = runs.TrainSpec(SHIPPED_RECIPE, 12000)
+    payload = spec.payload("abc")
+    assert payload["version"] == 2 and "budget_minutes" not in payload
+    assert payload["train"]["budget_minutes"] == 0.0 and payload["train"]["seed"] == 0
+    assert spec.key("abc") != "a86ca817143ecacc"  # that config's version-1 key
 
 
 def test_given_data_and_detector_replace_the_generated_ones(
@@ -294,22 +345,58 @@ def test_a_dataset_size_row_trains_on_the_first_episodes(fakes: Fakes, tmp_path:
     assert row.episodes(TINY.episodes) == 2 and row.episodes(20_000) == 10_000
     assert Row("ours", "Our model").episodes(TINY.episodes) is None
     spec = runs.TrainSpec(
-        row.policy_config(TINY.policy or PolicyConfig()), 2, row.episodes(TINY.episodes)
+        row.policy_config(TINY.policy or PolicyConfig()), 2, episodes=row.episodes(TINY.episodes)
     )
     done = runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None)
-    assert done["episodes"] == 2 and done["samples"] == 4 and done["stopped_by"] == "steps"
-    assert done["step"] == 2
+    assert done["episodes"] == 2 and done["samples"] == 4
+    assert done["step"] == 2 and done["seed"] == 0
 
 
-def test_the_wall_clock_budget_stops_a_run_and_counts_over_sessions(
-    fakes: Fakes, tmp_path: Path
+def test_a_run_that_stops_short_of_its_steps_is_not_called_done(
+    fakes: Fakes, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    spec = runs.TrainSpec(TINY.policy or PolicyConfig(), 50, None, budget_minutes=1e-9)
+    spec = runs.TrainSpec(TINY.policy or PolicyConfig(), 3)
+    original = train_module.Trainer.run
+    monkeypatch.setattr(train_module.Trainer, "run", lambda self: original(self, until=2))
+    with pytest.raises(ReproduceError, match="stopped at step 2 of 3"):
+        runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None)
+    assert runs.trained(tmp_path / "run") is None
+    monkeypatch.setattr(train_module.Trainer, "run", original)
     done = runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None)
-    assert done["stopped_by"] == "budget" and 1 <= done["step"] < 50
-    assert runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None) == done
-    used = json.loads((tmp_path / "run" / "budget.json").read_text())["used_s"]
-    assert used > 0 and used == pytest.approx(done["used_s"], abs=0.1)
+    assert done["step"] == 3 and runs.trained(tmp_path / "run") == done
+
+
+def test_a_killed_evaluation_resumes_and_one_with_other_arguments_is_set_aside(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from langpolicy.reproduce.rows import EvalSpec
+
+    model, detector = tmp_path / "m.safetensors", tmp_path / "d.safetensors"
+    model.write_bytes(b"model")
+    detector.write_bytes(b"detector 1")
+    seen: list[list[str]] = []
+
+    def evaluate_seeds(model: Path, start: int, episodes: int, **kw: Any) -> dict[str, Any]:
+        out = Path(kw["out"])
+        seen.append(sorted(p.name for p in out.iterdir()))
+        with open(out / "episodes.jsonl", "a") as fh:
+            fh.write("{}\n")
+        if len(seen) == 1:
+            raise KeyboardInterrupt  # killed after one episode
+        return {"metrics": metrics(episodes), "episodes": []}
+
+    monkeypatch.setattr(evaluate_module, "evaluate_seeds", evaluate_seeds)
+    where, ev = tmp_path / "eval", EvalSpec()
+    with pytest.raises(KeyboardInterrupt):
+        runs.evaluate_model(model, where, ev, 3, detector, 1, False)
+    got, was = runs.evaluate_model(model, where, ev, 3, detector, 1, False)
+    assert seen[1] == ["episodes.jsonl", "pending.json"] and not was  # resumed in place
+    assert runs.evaluate_model(model, where, ev, 3, detector, 1, False) == (got, True)
+    detector.write_bytes(b"detector 2")  # another detector: the old episodes are kept aside
+    runs.evaluate_model(model, where, ev, 3, detector, 1, False)
+    assert seen[2] == ["pending.json"]
+    old = tmp_path / "eval.old-1"
+    assert (old / "episodes.jsonl").read_text() == "{}\n{}\n" and (old / "stamp.json").is_file()
 
 
 def test_an_interrupted_run_resumes_from_its_last_checkpoint(
@@ -336,9 +423,17 @@ def test_the_tables_cover_every_variant_and_the_papers_rows() -> None:
     check_tables()
     used = {r.variant for t in TABLES.values() for r in t.rows}
     assert used == set(VARIANTS)
-    assert [r.evaluation.mode for r in TABLES["table1"].rows] == ["gt", "cl"] * 3
+    assert [r.evaluation.mode for r in TABLES["table1"].rows] == ["gt", "cl"] * 4
     conditions = [r.evaluation.condition for r in TABLES["table3"].rows]
-    assert conditions == ["normal", "illumination", "heldout_words"]
+    assert conditions == ["normal", "illumination", "heldout_words"] * 2
+    for name in ("table1", "table3"):  # ours twice: the table's recipe, the shipped file
+        shipped = [r for r in TABLES[name].rows if r.shipped]
+        ours = [r for r in TABLES[name].rows if r.variant == "ours" and not r.shipped]
+        assert [r.evaluation for r in shipped] == [r.evaluation for r in ours]
+    assert not any(r.shipped for r in TABLES["table2"].rows)
+    bad = replace(TABLES["table1"], rows=(Row("x", "x", "full-rnn", shipped=True),))
+    with pytest.raises(ValueError, match="a shipped row trains nothing"):
+        check_tables({"table1": bad})
     for name, table in TABLES.items():
         for r in table.rows:
             assert (r.key in PAPER_FIGURES[name]) == r.paper, (name, r.key)
@@ -372,31 +467,36 @@ def test_the_papers_figures_are_the_ones_in_its_latex_source() -> None:
     assert generalization == t3
 
 
-def test_the_cli_takes_a_table_a_budget_and_a_results_directory(
+def test_the_cli_takes_a_table_seeds_and_a_results_directory(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     args = build_parser().parse_args(["reproduce", "table2", "--scale", "paper", "--out", "d"])
-    assert (args.table, args.budget_minutes, args.results) == ("table2", 0.0, "docs/results")
+    assert (args.table, args.seeds, args.results) == ("table2", None, "docs/results")
     seen: dict[str, Any] = {}
     monkeypatch.setattr(tables, "reproduce_table", lambda *a, **kw: seen.update(a=a, kw=kw))
     argv = ["reproduce", "table1", "--scale", "small", "--out", str(tmp_path / "o")]
-    assert main([*argv, "--budget-minutes", "90", "--results", str(tmp_path / "r")]) == 0
+    assert main([*argv, "--results", str(tmp_path / "r")]) == 0
     assert seen["a"] == ("table1", str(tmp_path / "o"), "small")
-    assert seen["kw"]["budget_minutes"] == 90.0 and seen["kw"]["results_dir"] == str(tmp_path / "r")
+    assert "seeds" not in seen["kw"] and seen["kw"]["results_dir"] == str(tmp_path / "r")
+    assert main([*argv, "--seeds", "0-1,5"]) == 0 and seen["kw"]["seeds"] == [0, 1, 5]
     with pytest.raises(SystemExit):
-        main([*argv, "--budget-minutes", "-1"])
-    assert "minutes >= 0" in capsys.readouterr().err
-    assert main(["reproduce", "--scale", "small", "--out", "o", "--budget-minutes", "5"]) == 2
-    assert "--budget-minutes applies to table1|table2|table3" in capsys.readouterr().err
+        main([*argv, "--seeds", "-1"])
+    assert "training seeds from 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # no wall-clock budget any more
+        main([*argv, "--budget-minutes", "90"])
+    assert "unrecognized arguments: --budget-minutes" in capsys.readouterr().err
+    assert main(["reproduce", "--scale", "small", "--out", "o", "--seeds", "0"]) == 2
+    assert "--seeds applies to table1|table2|table3" in capsys.readouterr().err
     assert main([*argv, "--data", "tr", "va", "--detector", "d.safetensors"]) == 0
     assert seen["kw"]["data"] == ["tr", "va"] and seen["kw"]["detector"] == "d.safetensors"
     assert main(["reproduce", "--scale", "small", "--out", "o", "--detector", "d"]) == 2
     assert "--detector applies to table1|table2|table3" in capsys.readouterr().err
 
 
-def test_an_unknown_table_or_a_bad_budget_is_refused(tmp_path: Path) -> None:
+def test_an_unknown_table_or_bad_seeds_are_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="unknown table 'table9'"):
         tables.reproduce_table("table9", tmp_path, TINY)
-    with pytest.raises(ValueError, match="budget_minutes"):
-        tables.reproduce_table("table1", tmp_path, TINY, budget_minutes=-1.0)
+    for seeds in ((), (0, 0), (-1,)):
+        with pytest.raises(ValueError, match="seeds must be distinct integers >= 0"):
+            tables.reproduce_table("table1", tmp_path, TINY, seeds=seeds)
     assert not any(tmp_path.iterdir())

@@ -38,6 +38,9 @@ class Row:
     evaluation: EvalSpec = EvalSpec()
     paper: bool = True
     """False: a row beyond the paper (no figures to compare with)."""
+    shipped: bool = False
+    """True: nothing is trained; the shipped policy file (langpolicy.shipped.SHIPPED_POLICY)
+    is evaluated like the other rows, as one model (no training seeds)."""
 
     def policy_config(self, base: PolicyConfig) -> PolicyConfig:
         return replace(base, variant=self.variant, **dict(self.policy))
@@ -78,6 +81,8 @@ TABLE1 = TableSpec(
         Row("pay-attention-cl", "PayAttention! (CL)", "pay-attention"),
         Row("ours-gt", "Ours (GT)", evaluation=_GT, paper=False),
         Row("ours-cl", "Ours (CL)"),
+        Row("shipped-gt", "Ours, shipped policy (GT)", evaluation=_GT, paper=False, shipped=True),
+        Row("shipped-cl", "Ours, shipped policy (CL)", paper=False, shipped=True),
     ),
 )
 TABLE2 = TableSpec(
@@ -119,6 +124,20 @@ TABLE3 = TableSpec(
             "Language (held-out words)",
             evaluation=EvalSpec(condition="heldout_words"),
         ),
+        *(
+            Row(
+                f"shipped-{c}",
+                f"Ours, shipped policy ({label})",
+                evaluation=EvalSpec(condition=c),
+                paper=False,
+                shipped=True,
+            )
+            for c, label in (
+                ("normal", "normal"),
+                ("illumination", "illumination"),
+                ("heldout_words", "held-out words"),
+            )
+        ),
     ),
 )
 TABLES: Final[dict[str, TableSpec]] = {t.name: t for t in (TABLE1, TABLE2, TABLE3)}
@@ -130,15 +149,18 @@ def table_spec(name: str) -> TableSpec:
     return TABLES[name]
 
 
-def check_tables() -> None:
-    """Every row's variant, condition and perception exist (run by the tests)."""
+def check_tables(tables: dict[str, TableSpec] = TABLES) -> None:
+    """Every row's variant, condition and perception exist, and shipped rows train nothing
+    (run by the tests)."""
     from langpolicy.policy.variants import VARIANTS
 
-    for table in TABLES.values():
+    for table in tables.values():
         keys = [r.key for r in table.rows]
         if len(set(keys)) != len(keys):
             raise InvalidInputError(f"{table.name} has duplicate row keys: {keys}")
         for r in table.rows:
+            if r.shipped and (r.variant != "ours" or r.policy or r.samples is not None):
+                raise InvalidInputError(f"{table.name} row {r.key}: a shipped row trains nothing")
             if r.variant not in VARIANTS:
                 raise unknown("variant", r.variant, VARIANTS)
             if r.evaluation.condition not in CONDITIONS:

@@ -9,12 +9,12 @@ import hashlib
 import json
 import math
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import KW_ONLY, dataclass
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any, Final
 
+from langpolicy.errors import InvalidInputError
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.variants import VARIANTS
 from langpolicy.reproduce.rows import EvalSpec
@@ -26,36 +26,43 @@ from langpolicy.reproduce.scale import (
     ReproduceError,
 )
 
-RUNS_VERSION: Final[int] = 1
-"""Part of every run's hash: bump it when what a run means changes."""
+RUNS_VERSION: Final[int] = 2
+"""Part of every run's hash: bump it when what a run means changes. Version 2 (0.1.0,
+2026-12-18): a run trains exactly its steps under a training seed of its own, with no
+wall-clock budget; runs of version 1 (one seed, some stopped by the clock) keep their
+directories but are never reused, since no version-2 key matches them."""
+TRAIN_SEEDS: Final[tuple[int, ...]] = (0, 1, 2)
+"""The training seeds of every table row (TrainConfig.seed): mean and spread over them."""
 Log = Callable[[str], None]
-
-
-LATER_TRAIN_FIELDS: Final[Mapping[str, Any]] = MappingProxyType({"word_noise": 0.0})
-"""TrainConfig fields added after table runs were cached, with the value that changes
-nothing: a run's cache key holds them only when set otherwise."""
-LATER_POLICY_FIELDS: Final[Mapping[str, Any]] = MappingProxyType(
-    {"phase_ceiling": 0.0, "snap_sentence": False, "commit_attention": False}
-)
-"""The same for PolicyConfig fields (TrainConfig.policy)."""
 
 
 @dataclass(frozen=True)
 class TrainSpec:
-    """What a row trains, under which budget: everything its cache key depends on."""
+    """What a row trains with which training seed: everything its cache key depends on.
+    The budget is `steps` alone, never wall clock, so a loaded CPU cannot change a run."""
 
     policy: PolicyConfig
     steps: int
+    _: KW_ONLY
+    seed: int = 0
+    """TrainConfig.seed: the model's initialization, the data order and the augmentation."""
     episodes: int | None = None
     """Train on the first N training episodes (None: all)."""
-    budget_minutes: float = 0.0
-    """Wall-clock training budget per run (0: none; the step count is the budget)."""
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "seed"):
+            value = getattr(self, name)
+            low = 1 if name == "steps" else 0
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise InvalidInputError(f"{name} must be an integer >= {low}, got {value!r}")
 
     def train_config(self) -> Any:
         from langpolicy.train import TrainConfig
 
         return TrainConfig(
             steps=self.steps,
+            seed=self.seed,
+            budget_minutes=0.0,
             policy=self.policy,
             state_noise=SHIPPED_STATE_NOISE[0],
             state_noise_walk=SHIPPED_STATE_NOISE[1],
@@ -63,27 +70,16 @@ class TrainSpec:
         )
 
     def payload(self, data: str) -> dict[str, Any]:
-        train = self.train_config().to_dict()
-        for name, off in LATER_TRAIN_FIELDS.items():  # keys of runs made before them stay
-            if train.get(name) == off:
-                del train[name]
-        for name, off in LATER_POLICY_FIELDS.items():
-            if train["policy"].get(name) == off:
-                del train["policy"][name]
-        out = {
+        return {
             "version": RUNS_VERSION,
-            "train": train,
+            "train": self.train_config().to_dict(),  # the seed included
             "episodes": self.episodes,
-            "budget_minutes": self.budget_minutes,
             "data": data,
+            "variant_revision": VARIANTS[self.policy.variant].revision,
         }
-        revision = VARIANTS[self.policy.variant].revision
-        if revision != 1:  # only then, so that unchanged variants keep their runs' keys
-            out["variant_revision"] = revision
-        return out
 
     def key(self, data: str) -> str:
-        """16 hex digits of the sha256 of the payload (config, budget, data digest)."""
+        """16 hex digits of the sha256 of the payload (config, seed, steps, data digest)."""
         text = json.dumps(self.payload(data), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -173,11 +169,8 @@ def train_run(
     log: Log,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Train (or continue) the run to `spec.steps` or its budget; returns done.json.
-
-    The budget counts the wall time of every session of this run (budget.json); training
-    goes in chunks of eval_every steps, so a chunk always ends with a validation.
-    """
+    """Train (or continue from its last checkpoint) the run to exactly `spec.steps`;
+    returns done.json, written last, so a killed run is continued and a finished one kept."""
     done = trained(run)
     if done is not None:
         return done
@@ -194,31 +187,21 @@ def train_run(
     trainer = Trainer(cfg, subset, val or None, out, log=log, extra=extra, progress=progress)
     if (out / "last.safetensors").is_file() and (out / "state.pt").is_file():
         trainer.resume()
-    used = float((_read(run / "budget.json") or {}).get("used_s", 0.0))
-    budget_s = 60.0 * spec.budget_minutes
-    reason = "steps"
-    while trainer.step < cfg.steps:
-        if budget_s and used >= budget_s:
-            reason = "budget"
-            break
-        end = min(cfg.steps, (trainer.step // cfg.eval_every + 1) * cfg.eval_every)
-        if budget_s:  # the trainer stops itself within the chunk when the budget runs out
-            trainer.cfg = replace(cfg, budget_minutes=(budget_s - used) / 60.0)
-        t0 = time.perf_counter()
-        trainer.run(until=end)
-        used += time.perf_counter() - t0
-        _write(run / "budget.json", {"used_s": used, "step": trainer.step})
-        if trainer.step < end:
-            reason = "budget"
-            break
+    used = float((_read(run / "wall.json") or {}).get("used_s", 0.0))
+    t0 = time.perf_counter()
+    trainer.run()
+    used += time.perf_counter() - t0
+    _write(run / "wall.json", {"used_s": used, "step": trainer.step})
+    if trainer.step != cfg.steps:
+        raise ReproduceError(f"{run} stopped at step {trainer.step} of {cfg.steps}")
     if not (out / "best.safetensors").is_file():
         trainer.save("best")
     n_eps = len({int(s["seed"]) for s in subset}) if subset and "seed" in subset[0] else None
     done = {
         "step": trainer.step,
         "steps": cfg.steps,
+        "seed": spec.seed,
         "used_s": round(used, 1),
-        "stopped_by": reason,
         "episodes": n_eps,
         "samples": len(subset),
         "best_val": trainer.best_val if math.isfinite(trainer.best_val) else None,
@@ -234,26 +217,55 @@ def evaluated(directory: Path, stamp: dict[str, Any]) -> dict[str, Any] | None:
     return _read(directory / "metrics.json")
 
 
-def evaluate_run(
-    run: Path,
+def eval_stamp(model: Path, ev: EvalSpec, episodes: int, detector: Path | None) -> dict[str, Any]:
+    """What an evaluation's cache must match: checkpoint, detector, seeds, episodes, mode,
+    condition, perception."""
+    if ev.perception == "detector" and detector is None:
+        raise ReproduceError(f"evaluation {ev.name} needs the detector")
+    return {
+        "seed": EVAL_SEED,
+        "episodes": episodes,
+        "mode": ev.mode,
+        "condition": ev.condition,
+        "perception": ev.perception,
+        "model": file_digest(model),
+        "detector": file_digest(detector if ev.perception == "detector" else None),
+    }
+
+
+def _set_aside(directory: Path, stamp: dict[str, Any]) -> None:
+    """Move an evaluation begun with other arguments to DIR.old-N (nothing is deleted), so
+    that resuming never mixes its episodes with these."""
+    if not directory.exists() or _read(directory / "pending.json") == stamp:
+        return
+    n = 1
+    while directory.with_name(f"{directory.name}.old-{n}").exists():
+        n += 1
+    directory.rename(directory.with_name(f"{directory.name}.old-{n}"))
+
+
+def evaluate_model(
+    model: Path,
+    directory: Path,
     ev: EvalSpec,
     episodes: int,
     detector: Path | None,
     workers: int,
     progress: bool,
 ) -> tuple[dict[str, Any], bool]:
-    """The run's metrics for one evaluation (cached under run/eval/<name>/ with a stamp of
-    the checkpoint, the detector, the seeds and the episode count); (metrics, was cached)."""
-    from langpolicy.evaluate.evaluate import evaluate_seeds, write_results
+    """The metrics of `model` under one evaluation, cached in `directory` with its stamp;
+    (metrics, was cached). The episodes go to DIR/episodes.jsonl as they finish, so a killed
+    evaluation resumes where it stopped (langpolicy.evaluate.evaluate_seeds(out=...))."""
+    from langpolicy.evaluate.evaluate import evaluate_seeds
 
-    model = run / "train" / "best.safetensors"
     if not model.is_file():
-        raise ReproduceError(f"{run} has no trained checkpoint to evaluate ({model})")
-    stamp, directory = _eval_stamp(run, ev, episodes, detector)
+        raise ReproduceError(f"no trained checkpoint to evaluate ({model})")
+    stamp = eval_stamp(model, ev, episodes, detector)
     cached = evaluated(directory, stamp)
     if cached is not None:
         return cached, True
-    use_detector = detector if ev.perception == "detector" else None
+    _set_aside(directory, stamp)
+    _write(directory / "pending.json", stamp)
     flags = CONDITIONS[ev.condition]
     result = evaluate_seeds(
         model,
@@ -261,17 +273,23 @@ def evaluate_run(
         episodes,
         workers=workers,
         perception=ev.perception,
-        detector=use_detector,
+        detector=detector if ev.perception == "detector" else None,
         mode=ev.mode,
         heldout_words=flags.get("heldout_words", False),
         illumination=flags.get("illumination", False),
         push=flags.get("push", False),
         progress=progress,
+        out=directory,
     )
-    write_results(result, directory)
-    _write(directory / "stamp.json", stamp)  # last: a killed evaluation is redone
     metrics: dict[str, Any] = result["metrics"]
+    _write(directory / "metrics.json", metrics)
+    _write(directory / "stamp.json", stamp)  # last: without it the evaluation is resumed
     return metrics, False
+
+
+def run_model(run: Path) -> Path:
+    """The checkpoint a row's run is evaluated with: the best on validation loss."""
+    return run / "train" / "best.safetensors"
 
 
 def cached_row(
@@ -280,29 +298,8 @@ def cached_row(
     """(done.json, metrics) of a row finished earlier (trained and evaluated exactly so),
     without training or evaluating anything; None if either is missing."""
     done = trained(run)
-    if done is None or not (run / "train" / "best.safetensors").is_file():
+    if done is None or not run_model(run).is_file():
         return None
-    stamp, directory = _eval_stamp(run, ev, episodes, detector)
-    metrics = evaluated(directory, stamp)
+    stamp = eval_stamp(run_model(run), ev, episodes, detector)
+    metrics = evaluated(run / "eval" / ev.name, stamp)
     return None if metrics is None else (done, metrics)
-
-
-def _eval_stamp(
-    run: Path, ev: EvalSpec, episodes: int, detector: Path | None
-) -> tuple[dict[str, Any], Path]:
-    """What an evaluation's cache must match (checkpoint, detector, seeds, episodes, mode,
-    condition, perception), and where it lives."""
-    model = run / "train" / "best.safetensors"
-    use_detector = detector if ev.perception == "detector" else None
-    if ev.perception == "detector" and detector is None:
-        raise ReproduceError(f"evaluation {ev.name} needs the detector")
-    stamp = {
-        "seed": EVAL_SEED,
-        "episodes": episodes,
-        "mode": ev.mode,
-        "condition": ev.condition,
-        "perception": ev.perception,
-        "model": file_digest(model),
-        "detector": file_digest(use_detector),
-    }
-    return stamp, run / "eval" / ev.name
