@@ -12,11 +12,11 @@ data with the same seed and steps and scores them on the same test scenes:
   (starting from the start state), so it generates its commands as the primitive does,
   without reading the lagging state back.
 
-Arm ``state`` is also scored in GT mode (fed the demonstration's states), which tells
+With --gt, arm ``state`` is also scored in GT mode (fed the demonstration's states), which tells
 compounding closed-loop error from a model that cannot fit the steps at all.
 
     python benchmarks/ff_step_feed.py --data TRAIN VAL --out DIR [--episodes 200]
-        [--steps 2000] [--seed 0] [--eval 20] [--json out.json]
+        [--steps 2000] [--seed 0] [--eval 20] [--gt] [--json out.json]
 
 Training is in-process and resumable per arm (DIR/<arm>/); evaluations are cached per arm
 and mode (DIR/<arm>/eval-<mode>/). Prints a table and ends with `name: value` lines.
@@ -143,6 +143,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval", type=int, default=20)
+    ap.add_argument("--gt", action="store_true", help="also score arm state in GT mode")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -151,7 +152,7 @@ def main() -> None:
     val = load_samples([args.data[1]], "validation")
     models = {arm: train_arm(arm, out, train, val, args.steps, args.seed) for arm in ARMS}
     rows: list[dict[str, Any]] = []
-    for arm, mode in (("state", "cl"), ("own", "cl"), ("state", "gt")):
+    for arm, mode in (("state", "cl"), ("own", "cl"), *((("state", "gt"),) if args.gt else ())):
         m = evaluate_arm(arm, models[arm], mode, args.eval)
         rows.append({"arm": arm, "mode": mode, "n": m["n"], "pick": m["pick"]["rate"],
                      "pour": m["pour"]["rate"], "seq": m["seq"]["rate"],
