@@ -149,8 +149,8 @@ def test_table3_trains_ours_once_per_seed_and_evaluates_each_condition(
     assert md == result.markdown and "Language (held-out words)" in md
     assert md.count("| 2 of 2 seeds |") == 3 and md.count("| shipped file |") == 3
     assert (
-        saved["command"]
-        == f"langpolicy reproduce table3 --scale tiny --out {tmp_path / 'out'} --seeds 0,1"
+        saved["command"] == f"langpolicy reproduce table3 --scale tiny --out {tmp_path / 'out'} "
+        f"--results {tmp_path / 'results'} --seeds 0,1"
     )
     assert (tmp_path / "results" / "table3.png").is_file()
 
@@ -331,7 +331,8 @@ def test_given_data_and_detector_replace_the_generated_ones(
     detector = tmp_path / "mine" / "detector.safetensors"
     detector.write_bytes(b"my detector")
     result = _run("table3", tmp_path, data=[train, val], detector=detector)
-    assert result.results["data"] == {"train": [str(train)], "val": [str(val)]}
+    assert result.results["data"] == {"train": [str(train)], "val": [str(val)], "train_episodes": 4}
+    assert f"given datasets {train} (training, 4 episodes)" in result.markdown
     assert result.results["detector"] == str(detector)
     assert "given datasets" in result.markdown and f"Detector: {detector}" in result.markdown
     with pytest.raises(ValueError, match="is not a dataset"):

@@ -148,7 +148,9 @@ def _notes(results: dict[str, Any]) -> list[str]:
     )
     given = results.get("data")
     source = (
-        f"given datasets {', '.join(given['train'])} (training) and "
+        f"given datasets {', '.join(given['train'])} (training"
+        + (f", {given['train_episodes']} episodes" if "train_episodes" in given else "")
+        + f") and "
         f"{', '.join(given['val'])} (validation)"
         if given
         else f"scale {s['name']!r}, {s['episodes']} training demonstrations "

@@ -239,9 +239,12 @@ def work_order(spec: TableSpec, seeds: Sequence[int]) -> list[tuple[int, Row, in
 
 
 def _command(table: str, root: Path, scale: ReproduceScale, seeds: Sequence[int],
-             data: Sequence[str | Path] | None, detector: Path | None) -> str:  # fmt: skip
+             data: Sequence[str | Path] | None, detector: Path | None,
+             results_dir: str | Path) -> str:  # fmt: skip
     """The command line that (re)makes this table: rerun it to resume."""
     parts = ["langpolicy reproduce", table, "--scale", scale.name, "--out", str(root)]
+    if str(results_dir) != RESULTS_DIR:
+        parts += ["--results", str(results_dir)]
     if tuple(seeds) != runs.TRAIN_SEEDS:
         parts += ["--seeds", ",".join(str(s) for s in seeds)]
     if data is not None:
@@ -316,9 +319,13 @@ def reproduce_table(
     digest, n_train = runs.data_digest([*dirs[0], *dirs[1]]), runs.dataset_episodes(dirs[0])
     job = _Job(root, scale, digest, n_train, dirs, use_detector, workers, progress, log)
     results = _skeleton(spec, scale, seeds)
-    results["data"] = {"train": [str(d) for d in dirs[0]], "val": [str(d) for d in dirs[1]]}
+    results["data"] = {
+        "train": [str(d) for d in dirs[0]],
+        "val": [str(d) for d in dirs[1]],
+        "train_episodes": n_train,
+    }
     results["detector"] = None if use_detector is None else str(use_detector)
-    results["command"] = _command(table, root, scale, seeds, data, given_detector)
+    results["command"] = _command(table, root, scale, seeds, data, given_detector, results_dir)
     results["provenance"] = {k: provenance()[k] for k in ("cpu", "cpu_count", "date")}
     status = _fill_rows(job, spec, seeds, selected, results, results_dir, st)
     paths = write_table(results, results_dir)
