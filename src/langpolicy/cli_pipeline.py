@@ -99,6 +99,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
         for flag, value in (
             ("--seeds", args.seeds),
+            ("--cached-only", args.cached_only),
             ("--data", args.data),
             ("--detector", args.detector),
             ("--rows", args.rows),
@@ -120,6 +121,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         data=args.data,
         detector=args.detector,
         rows=args.rows,
+        cached_only=args.cached_only,
     )
     return 0
 
@@ -217,6 +219,11 @@ def add_pipeline_parsers(sub: Any) -> None:
         metavar="LIST",
         help="tables: train and evaluate only these rows, e.g. 7-11,13 (the others are "
         "taken from the cache where finished); two processes may share a table this way",
+    )
+    p.add_argument(
+        "--cached-only",
+        action="store_true",
+        help="tables: train and evaluate nothing; write the table from what is finished",
     )
     p.add_argument("--workers", type=positive_int, default=2, metavar="K", help="processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -233,6 +233,19 @@ def test_selected_rows_train_alone_and_finished_rows_come_from_the_cache(
     assert [r["status"] for r in saved["rows"]] == ["done"] * 4 + ["pending"] * 4
 
 
+def test_cached_only_writes_what_is_finished_and_runs_nothing(fakes: Fakes, tmp_path: Path) -> None:
+    empty = _run("table1", tmp_path, cached_only=True)
+    assert fakes.trained == [] and fakes.evaluated == [] and empty.rows == {}
+    assert [r["status"] for r in empty.results["rows"]] == ["pending"] * 8
+    _run("table1", tmp_path, rows=[3, 4])
+    before = (list(fakes.trained), list(fakes.evaluated))
+    seen = _run("table1", tmp_path, cached_only=True)
+    assert (fakes.trained, fakes.evaluated) == before
+    assert seen.rows == {"pay-attention-gt@0": "cached", "pay-attention-cl@0": "cached"}
+    argv = ["reproduce", "table1", "--scale", "small", "--out", "d", "--cached-only"]
+    assert build_parser().parse_args(argv).cached_only
+
+
 def test_rows_out_of_range_are_refused_and_the_cli_parses_ranges(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"rows must be numbers from 1 to 8 \(table1 has 8"):
         tables.reproduce_table("table1", tmp_path / "o", TINY, rows=[9])

@@ -267,6 +267,7 @@ def reproduce_table(
     data: Sequence[str | Path] | None = None,
     detector: str | Path | None = None,
     rows: Sequence[int] | None = None,
+    cached_only: bool = False,
 ) -> TableResult:
     """Run (or continue) one table into `out` (sharing its data and detector with the
     pipeline). Every row trains once per training seed in `seeds`, for exactly
@@ -285,9 +286,12 @@ def reproduce_table(
     filled in from the cache where they are finished and left pending otherwise, so
     processes given disjoint rows share the machine and the last to finish writes them all
     (a row in training is locked: langpolicy.reproduce.runs.run_lock).
+
+    `cached_only` trains and evaluates nothing: the table is written from what is finished
+    (to see how far a running job is, or to land its table elsewhere).
     """
     spec = table_spec(table)
-    selected = _selected_rows(spec, rows)
+    selected = set() if cached_only else _selected_rows(spec, rows)
     seeds = _check_seeds(seeds)
     if isinstance(scale, str):
         if scale not in SCALES:
