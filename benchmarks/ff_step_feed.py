@@ -38,6 +38,7 @@ from langpolicy.policy import batch as K
 from langpolicy.policy.augment import observed_states
 from langpolicy.policy.base import ActOutput, check_state, smooth_gripper, step_targets
 from langpolicy.policy.variants import ff_step
+from langpolicy.provenance import stamped
 from langpolicy.reproduce.scale import EVAL_SEED, SHIPPED_RECIPE
 
 ARMS = ("state", "own")
@@ -110,7 +111,9 @@ def train_arm(arm: str, out: Path, train: list[Any], val: list[Any], steps: int,
         trainer.run()
         if not best.is_file():
             trainer.save("best")
-    (run / "done").write_text(json.dumps({"step": trainer.step, "best_val": trainer.best_val}))
+    (run / "done").write_text(
+        json.dumps(stamped({"step": trainer.step, "best_val": trainer.best_val}))
+    )
     return best
 
 
@@ -128,7 +131,7 @@ def evaluate_arm(arm: str, model: Path, mode: str, episodes: int) -> dict[str, A
         raise RuntimeError("the evaluation did not run OwnOutputFFStep (not in-process?)")
     metrics: dict[str, Any] = result["metrics"]
     cache.parent.mkdir(parents=True, exist_ok=True)
-    cache.write_text(json.dumps(metrics, indent=2))
+    cache.write_text(json.dumps(stamped(metrics), indent=2))  # metrics has its own too
     return metrics
 
 
@@ -164,7 +167,7 @@ def main() -> None:
         print(f"{r['arm']:6} {r['mode']:4} {r['n']:3d} {r['pick']:5.2f} {r['pour']:5.2f} "
               f"{r['seq']:5.2f} {r['mae_pick'] or float('nan'):8.3f} "
               f"{r['dst_pick'] or float('nan'):8.1f}")  # fmt: skip
-    payload = {"args": vars(args), "samples": len(train), "rows": rows}
+    payload = stamped({"args": vars(args), "samples": len(train), "rows": rows})
     if args.json:
         Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
     for r in rows:

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from langpolicy.provenance import stamped
 from langpolicy.reproduce.scale import SHIPPED_RECIPE
 
 VARIANTS = ("loss-trajectory-only", "ours")
@@ -110,7 +111,9 @@ def main() -> None:
             print(f"{v:22} {sub:5} {r['n']:4d} {r['attention_accuracy']:7.2f} {med:>8} "
                   f"{r['stop_early']:6.2f} {r['stop_never']:6.2f}")  # fmt: skip
     if args.json:
-        Path(args.json).write_text(json.dumps({"args": vars(args), "found": found}, indent=2))
+        Path(args.json).write_text(
+            json.dumps(stamped({"args": vars(args), "found": found}), indent=2)
+        )
     for v, subs in found.items():
         for sub, r in subs.items():
             print(f"{v}_{sub}_attention_accuracy: {r['attention_accuracy']:.2f}")
