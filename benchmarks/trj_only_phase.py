@@ -5,8 +5,9 @@ runner ends a sub-task when the run-time phase reaches 0.95; with L_phi and L_de
 nothing ties phi to the progress through the demonstration (L_t reaches phi and delta only
 through the primitive's next target). This trains both on the same data, seed and steps and
 feeds each the validation demonstrations' own states (GT feeding, no simulator), recording
-for every sub-task: whether the attention's top candidate is the target, and the step at
-which the run-time phase (with the monotone floor) first reaches 0.95, as a share of the
+for every sub-task: whether the attention's top candidate is the target, delta_phi x (T - 1)
+(the pace: 1 at the demonstration's), and the step at which the run-time phase (with the
+monotone floor, and again with floor 0) first reaches 0.95, as a share of the
 demonstration's length (1.0: on time; "never": the sub-task would run to its step limit).
 
     python benchmarks/trj_only_phase.py --data TRAIN VAL --out DIR [--episodes 200]
@@ -54,22 +55,29 @@ def train(variant: str, out: Path, samples: list[Any], val: list[Any], steps: in
     return run / "best.safetensors"
 
 
-def read_off(model: Path, val: list[Any]) -> dict[str, Any]:
-    """Attention accuracy and phase-stop share per sub-task, fed the demonstrations' states."""
+def read_off(model: Path, val: list[Any], floor: float | None = None) -> dict[str, Any]:
+    """Per sub-task, fed the demonstrations' states: attention accuracy, delta_phi x (T - 1)
+    (1: the demonstration's pace) and where the phase reaches STOP; `floor` replaces the
+    saved PolicyConfig.phase_floor (None: keep it)."""
     from langpolicy.policy.checkpoint import load_policy
 
     policy = load_policy(model)
+    if floor is not None:
+        policy.config = replace(policy.config, phase_floor=floor)
     out: dict[str, dict[str, list[float]]] = {}
     for s in val:
         states = np.asarray(s["states"], dtype=np.float64)
         attention = policy.reset(np.asarray(s["F"]), np.asarray(s["candidate_mask"]),
                                  s["sentence"], states[0])  # fmt: skip
+        with torch.no_grad():
+            pace = float(policy.controller.delta_phi(policy._e)) * (len(states) - 1)
         stop = None
         for t, state in enumerate(states):
             if policy.act(state).phi >= STOP:
                 stop = t
                 break
-        rec = out.setdefault(s["subtask"], {"hit": [], "stop": []})
+        rec = out.setdefault(s["subtask"], {"hit": [], "stop": [], "pace": []})
+        rec["pace"].append(pace)
         rec["hit"].append(float(int(np.argmax(attention)) == int(s["attention_label"])))
         rec["stop"].append(float("inf") if stop is None else stop / (len(states) - 1))
     summary: dict[str, Any] = {}
@@ -79,6 +87,7 @@ def read_off(model: Path, val: list[Any]) -> dict[str, Any]:
         summary[sub] = {
             "n": len(stops),
             "attention_accuracy": float(np.mean(rec["hit"])),
+            "pace_median": float(np.median(rec["pace"])),
             "stop_median": float(np.median(stops)) if len(finite) else None,
             "stop_early": float(np.mean(stops < 0.8)),
             "stop_never": float(np.mean(~np.isfinite(stops))),
@@ -101,22 +110,26 @@ def main() -> None:
     torch.set_num_threads(1)
     samples = first_episodes(load_samples([args.data[0]], "train"), args.episodes)
     val = load_samples([args.data[1]], "validation")
-    found = {v: read_off(train(v, Path(args.out), samples, val, args.steps, args.seed), val)
-             for v in VARIANTS}  # fmt: skip
-    print(f"{'variant':22} {'sub':5} {'n':>4} {'att acc':>7} {'stop med':>8} "
+    found: dict[str, Any] = {}
+    for v in VARIANTS:
+        model = train(v, Path(args.out), samples, val, args.steps, args.seed)
+        for floor in (None, 0.0):
+            found[v if floor is None else f"{v}, floor 0"] = read_off(model, val, floor)
+    print(f"{'variant':30} {'sub':5} {'n':>4} {'att acc':>7} {'pace':>5} {'stop med':>8} "
           f"{'<0.8T':>6} {'never':>6}")  # fmt: skip
     for v, subs in found.items():
         for sub, r in subs.items():
             med = "–" if r["stop_median"] is None else f"{r['stop_median']:.2f}"
-            print(f"{v:22} {sub:5} {r['n']:4d} {r['attention_accuracy']:7.2f} {med:>8} "
-                  f"{r['stop_early']:6.2f} {r['stop_never']:6.2f}")  # fmt: skip
+            print(f"{v:30} {sub:5} {r['n']:4d} {r['attention_accuracy']:7.2f} "
+                  f"{r['pace_median']:5.2f} {med:>8} {r['stop_early']:6.2f} "
+                  f"{r['stop_never']:6.2f}")  # fmt: skip
     if args.json:
         Path(args.json).write_text(
             json.dumps(stamped({"args": vars(args), "found": found}), indent=2)
         )
     for v, subs in found.items():
         for sub, r in subs.items():
-            print(f"{v}_{sub}_attention_accuracy: {r['attention_accuracy']:.2f}")
+            print(f"{v}_{sub}_pace: {r['pace_median']:.2f}")
             print(f"{v}_{sub}_stop_never: {r['stop_never']:.2f}")
 
 
