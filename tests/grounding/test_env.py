@@ -24,6 +24,19 @@ def test_the_wrapped_env_grounds_against_the_scene_it_was_reset_to() -> None:
     env.close()
 
 
+def test_the_oracle_places_each_object_where_its_box_is_so_left_and_right_hold() -> None:
+    env = GroundingCheck(TabletopEnv(render_mode=None))
+    env.reset(seed=1000005)  # cup-green, cup-red
+    boxes = {o["id"]: o["bbox"] for o in env.unwrapped.ground_truth() if o.get("bbox")}
+    seen = {s.id: s.x for s in env.seen()}
+    for oid, (x0, _, x1, _) in boxes.items():
+        assert seen[oid] == pytest.approx((x0 + x1) / 2)
+    left, right = sorted(("cup-green", "cup-red"), key=lambda c: seen[c])
+    assert env.ground("grab the cup on the left", "pick").target == left
+    assert env.ground("grab the rightmost cup", "pick").target == right
+    env.close()
+
+
 class _Slots:
     """Candidate slots as the detector gives them: one cup, one bowl, an empty slot."""
 

@@ -159,6 +159,9 @@ def test_a_sentence_runs_the_robot_the_film_streams_and_the_video_plays(
 ) -> None:
     """One full episode (the server has one worker); a second page waits in the queue."""
     page = Page(browser, server)
+    # the second page is loaded before the episode starts, so that its request, not its
+    # page load, is what races the episode
+    waiting = Page(browser, server, wait_for_scene=True)
     page.use_oracle()  # the page's own path; the oracle spares the test the detector's time
     page.record_order()
     page.send("pick up the red cup", "pour everything into the yellow bowl")
@@ -168,8 +171,7 @@ def test_a_sentence_runs_the_robot_the_film_streams_and_the_video_plays(
 
     page.tab.click("#run")  # the same sentence again while the episode runs
     page.wait_text("#status", "still running")
-    waiting = Page(browser, server, wait_for_scene=False)  # the worker is busy
-    waiting.send("grab the blue cup")
+    waiting.send("grab the blue cup")  # the worker is busy
     waiting.wait_text("body", "queue: ")  # gradio's "queue: 1/2 |", on the waiting page
 
     page.wait_text("#outcome", "pour", EPISODE_S)

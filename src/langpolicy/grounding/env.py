@@ -39,8 +39,8 @@ class GroundingCheck(gym.Wrapper):
         """The objects in the current camera image."""
         base: Any = self.env.unwrapped
         if self.perception == "oracle":
-            return [
-                Seen(str(o["id"]), object_class(str(o["id"])))
+            return [  # x: the box's horizontal centre (normalized x0, y0, x1, y1)
+                Seen(str(o["id"]), object_class(str(o["id"])), (o["bbox"][0] + o["bbox"][2]) / 2)
                 for o in base.ground_truth()
                 if o.get("bbox") is not None
             ]
