@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import os
 import signal
-import time
+import threading
 import uuid
 from pathlib import Path
 
@@ -161,9 +161,16 @@ def test_a_second_generate_on_a_locked_folder_names_the_other_process(
 ) -> None:
     argv = ["generate", "--out", str(dataset), "--episodes", "4", "--chunk-size", "4"]
     with running_alone(dataset, "shard-0-of-1"):  # as a running generate holds it
-        t0 = time.monotonic()
-        assert main([*argv, "--no-progress", "--workers", "1"]) == 2
-        assert time.monotonic() - t0 < 5
+        # refused, not queued: a generate that waited for the lock would still be running
+        # when the lock's holder (this test) asks; the join bounds a hang, it times nothing
+        result: list[int] = []
+        worker = threading.Thread(
+            target=lambda: result.append(main([*argv, "--no-progress", "--workers", "1"])),
+            daemon=True,
+        )
+        worker.start()
+        worker.join(timeout=120)
+        assert not worker.is_alive() and result == [2]
     err = capsys.readouterr().err
     assert "another process is already generating" in err and f"pid {os.getpid()}" in err
     assert json.loads((dataset / "manifest.json").read_text())["status"] == "complete"

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import time
 import uuid
 from pathlib import Path
 
@@ -47,9 +46,7 @@ def test_a_bad_model_stops_at_once_with_workers(
     data = tiny_model.read_bytes()
     rng = np.random.default_rng(0)
     bad.write_bytes(rng.bytes(len(data)) if damage == "random" else data[: len(data) // 3])
-    t0 = time.monotonic()
-    res = cli(*_args(bad, tmp_path / "out"), cwd=tmp_path, timeout=60)
-    assert time.monotonic() - t0 < 30
+    res = cli(*_args(bad, tmp_path / "out"), cwd=tmp_path, timeout=60)  # a hang fails here
     assert "bad.safetensors" in assert_clean(res.stderr, res.returncode)
     assert not (tmp_path / "out").exists()  # refused before any directory or worker
 
@@ -161,9 +158,9 @@ def test_an_out_that_is_a_file_is_refused_before_any_work(
 ) -> None:
     target = tmp_path / "results.txt"
     target.write_text("mine")
-    t0 = time.monotonic()
     assert main(_args(tiny_model, target, 50, 1)) == 2
-    assert time.monotonic() - t0 < 5 and target.read_text() == "mine"
+    assert target.read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.txt"]  # no run was begun
     assert "exists and is not a directory" in capsys.readouterr().err
 
 
