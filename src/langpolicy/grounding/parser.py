@@ -29,6 +29,7 @@ from torch import nn
 
 from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.grounding.colors import tabletop_colors
+from langpolicy.grounding.lexicon import Lexicon, LexiconReading
 from langpolicy.lang.encoders import MINILM_DIM, minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS
 from langpolicy.lang.tokenize import check_sentence, tokenize
@@ -59,6 +60,9 @@ class SlotBelief:
     """The tabletop colours `color_word` names, nearest first (("red", "pink") for
     "salmon"); an object of any of them agrees with the colour slot. Empty when the
     parser read the colour itself."""
+    lexicon: tuple[LexiconReading, ...] = ()
+    """Size and shape words the parser never saw, read by their nearest known word
+    (`grounding.lexicon`): "cylindrical" as round."""
 
     def value(self, slot: str) -> str:
         """The most probable value of `slot`."""
@@ -142,12 +146,15 @@ class Grounder:
         net: SlotParser | ParserEnsemble,
         info: Mapping[str, Any] | None = None,
         vocabulary: frozenset[str] = frozenset(),
+        lexicon: Lexicon | None = None,
     ) -> None:
         self.net = net.eval()
         self.info = dict(info or {})
         self.vocabulary = vocabulary
         """Every word of the parser's training corpus; a colour word outside it is read
-        by how the colour looks (`grounding.colors`), not by the parser."""
+        by how the colour looks (`grounding.colors`), a size or shape word by the known
+        word it lies nearest to (`lexicon`), not by the parser."""
+        self.lexicon = lexicon if lexicon is not None else Lexicon(vocabulary)
 
     def parse(self, text: str) -> SlotBelief:
         """Read one sentence. A sentence with no word the tokenizer keeps is refused."""
@@ -169,14 +176,32 @@ class Grounder:
             }
             words = {k: _word_at(tokens[i], alpha[i, j].numpy()) for j, k in enumerate(SLOTS)}
             seen_color = self._unknown_color(text)
-            if seen_color is None:
-                out.append(SlotBelief(text, p, words))
-                continue
-            name, values = seen_color
-            p["color"] = {v: float(v in values) / len(values) for v in SLOT_VALUES["color"]}
-            words["color"] = name
-            out.append(SlotBelief(text, p, words, name, values))
+            name, values = seen_color if seen_color else (None, ())
+            if name is not None:
+                p["color"] = {v: float(v in values) / len(values) for v in SLOT_VALUES["color"]}
+                words["color"] = name
+            readings = self._unknown_features(text, name)
+            for r in readings:
+                p[r.slot] = {v: float(v == r.value) for v in SLOT_VALUES[r.slot]}
+                words[r.slot] = r.word
+            out.append(SlotBelief(text, p, words, name, values, tuple(readings)))
         return out
+
+    def _unknown_features(self, text: str, color_name: str | None) -> list[LexiconReading]:
+        """Size and shape said by words outside the vocabulary (not the colour name), the
+        nearest known word's value; the first reading of a slot counts."""
+        if not self.vocabulary:
+            return []
+        skip = set(color_name.split()) if color_name else set()
+        unknown = [
+            w
+            for w in dict.fromkeys(tokenize(text, max_words=10**6))
+            if w not in self.vocabulary and w not in skip
+        ]
+        readings: dict[str, LexiconReading] = {}
+        for r in self.lexicon.read(unknown):
+            readings.setdefault(r.slot, r)
+        return list(readings.values())
 
     def _unknown_color(self, text: str) -> tuple[str, tuple[str, ...]] | None:
         """The first colour name (one or two words) in `text` that has a word the parser
