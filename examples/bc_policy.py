@@ -1,6 +1,7 @@
 """A behaviour-cloning policy written from scratch, scored on the benchmark like ours.
 
-    python -m examples.bc_policy train DATASET_DIR --out examples/weights/bc_policy.safetensors
+    langpolicy dataset export DATASET_DIR --format lerobot --out EXPORT_DIR
+    python -m examples.bc_policy train EXPORT_DIR --out examples/weights/bc_policy.safetensors
     langpolicy evaluate --policy examples.bc_policy:make_policy --out runs/bc --grounding off
 
 Model (about 0.1 M parameters):
@@ -14,8 +15,10 @@ Model (about 0.1 M parameters):
   phase >= 0.95. Training adds noise to the input state (the targets stay the expert's),
   so that the policy learns to come back to the demonstrated path.
 
-Only `langpolicy.evaluate.protocol` (the contract), `langpolicy.data` (reading the
-demonstrations) and `langpolicy.lang.tokenize` are used from langpolicy.
+It learns from the LeRobot export of a dataset, read with pyarrow (frames, each
+sub-task's sentence as its task, the candidates as `observation.environment_state`); only
+`langpolicy.evaluate.protocol` (the contract) and `langpolicy.lang.tokenize` are used from
+langpolicy.
 """
 
 from __future__ import annotations
@@ -176,31 +179,82 @@ def make_policy(weights: str | None = None) -> BCPolicy:
 
 
 # --- training ---------------------------------------------------------------------------
-def load_samples(root: str | Path, split: str = "train") -> dict[str, Any]:
-    """Every step of every sub-task of a langpolicy dataset, as flat arrays."""
-    from langpolicy.data.dataset import DatasetConfig, DemonstrationDataset
+ENVIRONMENT_STATE: Final[str] = "observation.environment_state"
+"""The export's candidates column: 6 slots x (class / 22, x0, y0, x1, y1), zeros unused."""
 
-    ds = DemonstrationDataset(root, DatasetConfig(split=split))
+
+def _read_parquet(folder: Path) -> Any:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted(folder.glob("*/*.parquet"))
+    if not files:
+        raise FileNotFoundError(f"no parquet files under {folder}")
+    return pa.concat_tables(pq.read_table(f) for f in files)
+
+
+def load_samples(root: str | Path, split: str = "train", seed: int = 0) -> dict[str, Any]:
+    """Every frame of every sub-task of one split of a LeRobot export, as flat arrays.
+
+    `root` is what `langpolicy dataset export DATASET --format lerobot --out ROOT` wrote:
+    frames in data/, each episode's split in meta/episodes, the sentences in
+    meta/tasks.parquet. A sub-task is a run of frames with one episode_index and
+    subtask_index. Its candidates (`observation.environment_state`) are put in a random
+    slot order drawn from `seed`, since the stored order (the scene's) would tell the
+    scorer where the target is."""
+    import pyarrow.parquet as pq
+
+    root = Path(root)
+    info_path = root / "meta" / "info.json"
+    if not info_path.is_file():
+        raise FileNotFoundError(
+            f"{root} is no LeRobot export (no meta/info.json); make one with "
+            f"`langpolicy dataset export DATASET --format lerobot --out {root}`"
+        )
+    if ENVIRONMENT_STATE not in json.loads(info_path.read_text())["features"]:
+        raise ValueError(f"{root} holds no {ENVIRONMENT_STATE}: export it again")
+    split_of = dict(
+        zip(*_read_parquet(root / "meta" / "episodes").select(["episode_index", "split"])
+            .to_pydict().values(), strict=True)
+    )  # fmt: skip
+    tasks = pq.read_table(root / "meta" / "tasks.parquet").to_pydict()
+    task_of = dict(zip(tasks["task_index"], tasks["task"], strict=True))
+    table = _read_parquet(root / "data")
+    col = {k: table.column(k).to_numpy() for k in ("episode_index", "subtask_index",
+           "task_index", "target_candidate", "phase")}  # fmt: skip
+    vec = {k: np.stack(table.column(k).to_numpy(zero_copy_only=False)).astype(np.float32)
+           for k in ("observation.state", "action", ENVIRONMENT_STATE)}  # fmt: skip
+    keep = np.array([split_of[int(e)] == split for e in col["episode_index"]])
+    key = col["episode_index"] * 2 + col["subtask_index"]
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    runs = [
+        (lo, hi) for lo, hi in zip(starts, np.r_[starts[1:], len(key)], strict=True) if keep[lo]
+    ]
+    rng = np.random.default_rng(seed)
     cols: dict[str, list[Any]] = {k: [] for k in ("state", "target", "phase", "t", "item")}
     items: list[dict[str, Any]] = []
-    for i in range(len(ds)):
-        item = ds[i]
-        n = int(item["length"])
-        cols["state"].append(item["states"].numpy())
-        cols["target"].append(item["commands"].numpy())
-        cols["phase"].append(item["phase"].numpy())
+    for i, (lo, hi) in enumerate(runs):
+        n = int(hi - lo)
+        cols["state"].append(vec["observation.state"][lo:hi])
+        cols["target"].append(vec["action"][lo:hi])
+        cols["phase"].append(col["phase"][lo:hi].astype(np.float32))
         cols["t"].append(np.arange(n, dtype=np.float32) / TIME_SCALE)
         cols["item"].append(np.full(n, i))
+        stored = vec[ENVIRONMENT_STATE][lo].reshape(6, 5)
+        present = np.abs(stored).sum(-1) > 0
+        order = np.r_[rng.permutation(np.flatnonzero(present)), np.flatnonzero(~present)]
+        label = int(col["target_candidate"][lo])
         items.append(
             {
-                "sentence": item["sentence"],
-                "sub": 0 if item["subtask"] == "pick" else 1,
-                "F": item["F"].numpy(),
-                "mask": item["candidate_mask"].numpy(),
-                "label": int(item["attention_label"]),
+                "sentence": task_of[int(col["task_index"][lo])],
+                "sub": int(col["subtask_index"][lo]),
+                "F": stored[order],
+                "mask": present[order],
+                "label": int(np.flatnonzero(order == label)[0]) if label >= 0 else -1,
             }
         )
-    ds.close()
+    if not items:
+        raise ValueError(f"{root} holds no {split!r} episode")
     out: dict[str, Any] = {k: np.concatenate(v) for k, v in cols.items()}
     out["items"] = items
     return out
@@ -209,10 +263,11 @@ def load_samples(root: str | Path, split: str = "train") -> dict[str, Any]:
 def train(
     root: str | Path, out: str | Path, steps: int = 3000, batch: int = 512, seed: int = 0
 ) -> dict[str, Any]:
-    """Fit a BCModel on the dataset's training split; writes `out`; returns a summary."""
+    """Fit a BCModel on the training split of a LeRobot export; writes `out`; returns a
+    summary."""
     t0, cpu0 = time.perf_counter(), time.process_time()
     gen = torch.Generator().manual_seed(seed)
-    data = load_samples(root)
+    data = load_samples(root, seed=seed)
     items = data["items"]
     vocab = sorted({w for it in items for w in tokenize(it["sentence"])})
     with torch.random.fork_rng():  # the initial weights from `seed`, the global state kept
@@ -267,8 +322,10 @@ def train(
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m examples.bc_policy", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
-    q = sub.add_parser("train", help="fit the policy on a langpolicy dataset's train split")
-    q.add_argument("dataset", help="a complete dataset directory (langpolicy generate)")
+    q = sub.add_parser("train", help="fit the policy on a LeRobot export's train split")
+    q.add_argument(
+        "dataset", help="a LeRobot export (langpolicy dataset export DIR --format lerobot)"
+    )
     q.add_argument("--out", default=str(WEIGHTS), help=f"weights file (default: {WEIGHTS})")
     q.add_argument("--steps", type=int, default=3000, help="optimizer steps (default: 3000)")
     q.add_argument("--seed", type=int, default=0, help="torch generator seed (default: 0)")

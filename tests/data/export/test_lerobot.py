@@ -1,7 +1,8 @@
 """The LeRobot v3.0 export read back with pyarrow and imageio: every episode's states,
-actions, phases and tasks equal the source chunks' (read by `columns.read_records`, not by
-the exporter's reader), every video frame is its source frame (within the codec's loss)
-and in its place, info.json describes the parquet columns, tasks map to the sentences.
+actions, phases, candidates, target slots and tasks equal the source chunks' (read by
+`columns.read_records`, not by the exporter's reader), every video frame is its source
+frame (within the codec's loss) and in its place, info.json describes the parquet columns,
+tasks map to the sentences.
 """
 
 from __future__ import annotations
@@ -24,13 +25,15 @@ from langpolicy.data.export import export_dataset
 from langpolicy.data.export.lerobot import (
     CAMERA_EVERY_STEP,
     CAMERA_SUBTASK_START,
+    ENVIRONMENT_STATE,
+    TARGET_CANDIDATE,
     LeRobotExportResult,
     export_lerobot,
 )
 from langpolicy.data.generate import GenerateConfig
 from langpolicy.data.manifest import load_manifest
 from langpolicy.data.record import decode_png
-from langpolicy.data.schema import DatasetError, EpisodeRecord
+from langpolicy.data.schema import DatasetError, EpisodeRecord, SubtaskSample
 from langpolicy.data.video import decode_mp4
 from langpolicy.errors import UnknownNameError
 
@@ -112,6 +115,13 @@ def check_round_trip(
             np.array(data["phase"][lo:hi], dtype=np.float32),
             np.concatenate([ep.pick.phase, ep.pour.phase]),
         )
+        np.testing.assert_array_equal(
+            np.array(data[ENVIRONMENT_STATE][lo:hi], dtype=np.float32),
+            np.concatenate([held_candidates(ep.pick, t1), held_candidates(ep.pour, t2)]),
+        )
+        assert data[TARGET_CANDIDATE][lo:hi] == (
+            [ep.pick.target_slot] * t1 + [ep.pour.target_slot] * t2
+        )
         assert data["episode_index"][lo:hi] == [e] * (t1 + t2)
         assert data["frame_index"][lo:hi] == list(range(t1 + t2))
         np.testing.assert_allclose(data["timestamp"][lo:hi], np.arange(t1 + t2) / FPS, atol=1e-6)
@@ -119,6 +129,15 @@ def check_round_trip(
         sentences = [task_of[i] for i in data["task_index"][lo:hi]]
         assert sentences == [ep.pick.sentence] * t1 + [ep.pour.sentence] * t2
         check_frames(episode_frames(out, info, row, key), expected_frames(ep), tol)
+
+
+def held_candidates(sub: SubtaskSample, steps: int) -> np.ndarray:
+    """(steps, 30): the stored candidates in their order, class index / 22 then the box,
+    zeros past the last, the same at every step of the sub-task."""
+    rows = np.zeros((6, 5), dtype=np.float32)
+    for i, c in enumerate(sub.candidates):
+        rows[i] = (c.class_index / 22, *c.bbox)
+    return np.broadcast_to(rows.reshape(-1), (steps, 30))
 
 
 def check_frames(decoded: np.ndarray, source: np.ndarray, tol: float) -> None:

@@ -21,8 +21,14 @@ from tqdm import tqdm
 
 from langpolicy.constants import CONTROL_HZ
 from langpolicy.data.export.feature_stats import ImageStats, RunningStats
-from langpolicy.data.export.source import SourceDataset, SourceEpisode, open_source
+from langpolicy.data.export.source import (
+    SourceDataset,
+    SourceEpisode,
+    SourceSubtask,
+    open_source,
+)
 from langpolicy.data.export.target import ExportError, commit_output, prepare_output
+from langpolicy.data.schema import CANDIDATE_DIM, MAX_CANDIDATES
 from langpolicy.data.video import DEFAULT_CRF, Mp4Writer, VideoSettings
 from langpolicy.sim.robot import JOINT_NAMES
 
@@ -45,6 +51,17 @@ the paper's policy perceives, once per sub-task)."""
 STATS_FRAME_STRIDE: Final[int] = 10
 """Image statistics use every 10th frame."""
 STATE_NAMES: Final[list[str]] = [*JOINT_NAMES, "gripper"]
+ENVIRONMENT_STATE: Final[str] = "observation.environment_state"
+"""LeRobot's key for the state of the world beside the robot: here the sub-task's
+candidates, the objects visible in its start image (6 slots of class value / 22 and the
+normalized box x0, y0, x1, y1; zeros in unused slots), held over its steps. These are the
+ground-truth boxes the dataset stores, the candidates a policy is trained on."""
+TARGET_CANDIDATE: Final[str] = "target_candidate"
+"""The slot of `ENVIRONMENT_STATE` that the frame's sentence refers to (-1: not visible):
+the label of an attention over the candidates."""
+CANDIDATE_NAMES: Final[list[str]] = [
+    f"candidate_{i}.{f}" for i in range(MAX_CANDIDATES) for f in ("class", "x0", "y0", "x1", "y1")
+]
 
 
 @dataclass(frozen=True)
@@ -81,6 +98,12 @@ def features(
     return {
         "observation.state": {"dtype": "float32", "shape": [7], "names": STATE_NAMES},
         "action": {"dtype": "float32", "shape": [7], "names": STATE_NAMES},
+        ENVIRONMENT_STATE: {
+            "dtype": "float32",
+            "shape": [MAX_CANDIDATES * CANDIDATE_DIM],
+            "names": CANDIDATE_NAMES,
+        },
+        TARGET_CANDIDATE: scalar("int64"),
         video_key: {
             "dtype": "video",
             "shape": list(shape),
@@ -182,6 +205,11 @@ def _vectors(rows: np.ndarray) -> pa.FixedSizeListArray:
     return pa.FixedSizeListArray.from_arrays(flat, rows.shape[1])
 
 
+def _held(sub: SourceSubtask) -> np.ndarray:
+    """(T, 30): the sub-task's candidates, the same at each of its steps."""
+    return np.broadcast_to(sub.candidates.reshape(-1), (sub.length, sub.candidates.size))
+
+
 def _frame_columns(
     ep: SourceEpisode, e: int, first: int, task_ids: tuple[int, int]
 ) -> dict[str, np.ndarray]:
@@ -192,6 +220,10 @@ def _frame_columns(
     return {
         "observation.state": np.concatenate([ep.pick.states, ep.pour.states]),  # (T, 7)
         "action": np.concatenate([ep.pick.commands, ep.pour.commands]),  # (T, 7)
+        ENVIRONMENT_STATE: np.concatenate([_held(ep.pick), _held(ep.pour)]),  # (T, 30)
+        TARGET_CANDIDATE: np.where(sub == 0, ep.pick.target_slot, ep.pour.target_slot).astype(
+            np.int64
+        ),
         "phase": np.concatenate([ep.pick.phase, ep.pour.phase]).astype(np.float32),
         "subtask_index": sub,
         "timestamp": (steps / CONTROL_HZ).astype(np.float32),
@@ -265,7 +297,7 @@ class _Export:
         self.data, self.video = _DataWriter(partial), _VideoWriter(partial, self.key, settings)
         self.tasks: dict[str, int] = {}
         self.rows: list[dict[str, Any]] = []
-        names = ("observation.state", "action", "phase", "timestamp")
+        names = ("observation.state", "action", ENVIRONMENT_STATE, "phase", "timestamp")
         self.stats = {k: RunningStats() for k in names}
         self.image_stats = ImageStats()
         self.shape: tuple[int, int, int] | None = None

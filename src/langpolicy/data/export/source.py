@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from langpolicy.data import schema as S
+from langpolicy.data.candidates import candidate_slots
 from langpolicy.data.columns import open_chunk, read_columns
 from langpolicy.data.manifest import load_manifest
 from langpolicy.data.record import decode_png
@@ -28,6 +29,9 @@ class SourceSubtask:
     phase: np.ndarray  # (T,) float32
     image_png: bytes  # the start image
     frames_mp4: bytes | None  # a frame before every command, when recorded
+    candidates: np.ndarray  # (6, 5) float32: class value and box per visible object, in
+    # stored order, zeros in padding (`data.candidates.candidate_slots`)
+    target_slot: int  # the row of `candidates` the sentence refers to, -1 if not visible
 
     @property
     def length(self) -> int:
@@ -112,6 +116,14 @@ def _chunk_episodes(path: Path, used: int) -> Iterator[SourceEpisode]:
             g = f"{name}/"
             lo, hi = int(c[g + S.OFFSETS][e]), int(c[g + S.OFFSETS][e + 1])
             frames = c.get(g + S.FRAMES_MP4)
+            n = int(c[g + S.N_CANDIDATES][e])
+            slots = candidate_slots(
+                [str(v) for v in c[g + S.CANDIDATE_ID][e, :n]],
+                c[g + S.CANDIDATE_CLASS][e, :n].tolist(),
+                c[g + S.CANDIDATE_BBOX][e, :n].tolist(),
+                str(c[g + S.TARGET][e]),
+                None,
+            )
             subs.append(
                 SourceSubtask(
                     sentence=str(c[g + S.SENTENCE][e]),
@@ -120,6 +132,8 @@ def _chunk_episodes(path: Path, used: int) -> Iterator[SourceEpisode]:
                     phase=c[g + S.PHASE][lo:hi],
                     image_png=bytes(c[g + S.IMAGE_PNG][e].tobytes()),
                     frames_mp4=None if frames is None else bytes(frames[e].tobytes()),
+                    candidates=slots.features,
+                    target_slot=slots.label,
                 )
             )
         split = str(c[f"{S.G_EPISODE}/{S.SPLIT}"][e])
