@@ -9,6 +9,8 @@ A "cancel" sent while an episode runs stops it at its next frame (the page went 
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import os
 import signal
 import time
@@ -218,6 +220,28 @@ def _serve_job(worker: EpisodeWorker, job: Any, conn: Connection) -> None:
         traceback.print_exc()
         conn.send(("error", f"the episode failed ({_describe(err)}); the server goes on"))
     conn.send(("end", None))
+    release_heap()
+
+
+@functools.cache
+def _malloc_trim() -> Any:
+    try:
+        return ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError):  # no glibc (musl, macOS): nothing to call
+        return None
+
+
+def release_heap() -> bool:
+    """Hand the heap's free pages back to the system (glibc's `malloc_trim(0)`), after each
+    job. An episode allocates and frees a few hundred MB (renders, the film, the plots);
+    glibc keeps the freed memory in its arenas, fragmented, and a worker's RSS grew by about
+    4 MB an episode until it was trimmed (docs/serve.md, "Load"). False where the C library
+    has no malloc_trim."""
+    trim = _malloc_trim()
+    if trim is None:
+        return False
+    trim(0)
+    return True
 
 
 def _describe(err: BaseException) -> str:
