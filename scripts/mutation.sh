@@ -40,6 +40,7 @@ declare -A TESTS=(
   [grounding/parser.py]="tests/grounding/test_parser.py"
   [grounding/train.py]="tests/grounding/test_train.py"
   [grounding/env.py]="tests/grounding/test_env.py"
+  [grounding/lexicon.py]="tests/grounding/test_lexicon.py"
 )
 ORDER=(evaluate/metrics.py evaluate/runner.py sim/success.py lang/describe.py lang/tokenize.py
        data/shards.py perception/detection.py policy/primitives.py policy/losses.py grounding/*)
