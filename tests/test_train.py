@@ -257,3 +257,18 @@ def test_the_cli_resume_continues_a_run_exactly(
     # run there, the error names the missing file
     assert main([*argv, "--out", str(tmp_path / "none"), "--resume"]) == 2
     assert "last.safetensors" in capsys.readouterr().err
+
+
+def test_the_initial_weights_come_from_the_seed_and_the_global_rng_is_left_alone(
+    tmp_path: Path,
+) -> None:
+    data = samples(6)
+    torch.manual_seed(123)
+    before = torch.random.get_rng_state()
+    a = Trainer(tiny(5), data, None, tmp_path / "a", log=lambda _: None)
+    assert torch.equal(torch.random.get_rng_state(), before)  # nothing drawn from it
+    torch.manual_seed(456)  # another global state: the same weights
+    b = Trainer(tiny(5), data, None, tmp_path / "b", log=lambda _: None)
+    assert _same_weights(a.policy, b.policy)
+    c = Trainer(tiny(5, seed=1), data, None, tmp_path / "c", log=lambda _: None)
+    assert not _same_weights(a.policy, c.policy)

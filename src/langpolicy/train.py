@@ -96,14 +96,19 @@ class Trainer:
         self.log = log
         _check_out(self.out)
         self.out.mkdir(parents=True, exist_ok=True)
-        torch.manual_seed(cfg.seed)
         samples = [train[i] for i in range(len(train))]  # type: ignore[arg-type]
         if not samples:
             raise InvalidInputError("the training set is empty")
-        words = WordTable.build(
-            cfg.policy.encoder, training_vocabulary([s["sentence"] for s in samples]), glove_path
-        )
-        self.policy = build_policy(cfg.policy, words)  # cfg.policy.variant picks the model
+        # the initial weights come from cfg.seed alone; the caller's global torch RNG is
+        # left as it was (every later draw of training uses self._gen)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(cfg.seed)
+            words = WordTable.build(
+                cfg.policy.encoder,
+                training_vocabulary([s["sentence"] for s in samples]),
+                glove_path,
+            )
+            self.policy = build_policy(cfg.policy, words)  # cfg.policy.variant picks the model
         self.policy.set_sentence_bank([s["sentence"] for s in samples])  # saved with it
         if cfg.word_noise > 0 and not self.policy.reads_word_noise:
             raise InvalidInputError(

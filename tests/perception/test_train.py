@@ -107,3 +107,19 @@ def test_positive_radius_reaches_the_batch_targets_and_is_validated() -> None:
     assert DetectorTrainConfig().with_overrides(["positive_radius=0"]).positive_radius == 0.0
     with pytest.raises(InvalidInputError, match="positive_radius must be in"):
         _cfg(positive_radius=2.0)
+
+
+def test_the_initial_weights_come_from_the_seed_and_the_global_rng_is_left_alone(
+    tmp_path: Path,
+) -> None:
+    images = synthetic_image_set(8)
+    torch.manual_seed(123)
+    before = torch.random.get_rng_state()
+    a = DetectorTrainer(_cfg(), images, None, tmp_path / "a", log=lambda _: None)
+    assert torch.equal(torch.random.get_rng_state(), before)
+    torch.manual_seed(456)
+    b = DetectorTrainer(_cfg(), images, None, tmp_path / "b", log=lambda _: None)
+    c = DetectorTrainer(_cfg(seed=1), images, None, tmp_path / "c", log=lambda _: None)
+    pa, pb, pc = (list(t.net.parameters()) for t in (a, b, c))
+    assert all(torch.equal(x, y) for x, y in zip(pa, pb, strict=True))
+    assert not all(torch.equal(x, z) for x, z in zip(pa, pc, strict=True))

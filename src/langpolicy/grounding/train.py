@@ -136,14 +136,15 @@ def _train_member(
 ) -> tuple[SlotParser, dict[str, Any], frozenset[str]]:
     """One parser: its corpus drawn with `seed`, trained, its best epoch kept."""
     t0 = time.perf_counter()
-    torch.manual_seed(seed)
     refs = corpus(cfg.sentences, np.random.default_rng(seed))
     vocabulary = frozenset(w for r in refs for w in tokenize(r.text, max_words=10**6))
     train = encode(refs, progress=progress)
     val_rng = np.random.default_rng(seed + VALIDATION_SEED_OFFSET)
     val = encode(corpus(cfg.val_sentences, val_rng), progress=progress)
     encode_s = time.perf_counter() - t0
-    net = SlotParser(cfg.hidden)
+    with torch.random.fork_rng(devices=[]):  # the initial weights from `seed`, the global
+        torch.manual_seed(seed)  # torch RNG left as the caller had it
+        net = SlotParser(cfg.hidden)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     loss_fn = nn.CrossEntropyLoss()
     gen = torch.Generator().manual_seed(seed)

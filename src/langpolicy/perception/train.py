@@ -161,9 +161,11 @@ class DetectorTrainer:
         self.out.mkdir(parents=True, exist_ok=True)
         self.log = log
         self.progress = progress
-        torch.manual_seed(cfg.seed)
         self.device = resolve_device(device)
-        self.net = DetectorNet(cfg.network).to(self.device)
+        # the initial weights from cfg.seed alone; the caller's global torch RNG is kept
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(cfg.seed)
+            self.net = DetectorNet(cfg.network).to(self.device)
         self.opt = torch.optim.AdamW(
             self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
         )
