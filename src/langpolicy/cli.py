@@ -18,6 +18,7 @@ from langpolicy.cli_policy import add_policy_parsers
 from langpolicy.cli_protocol import add_policy_spec_args, policy_spec
 from langpolicy.cli_scale import add_backend_args, add_device_arg, backend_of
 from langpolicy.cli_serve import add_serve_parsers
+from langpolicy.constants import TEST_SEED_START
 from langpolicy.errors import LangPolicyError
 from langpolicy.shipped import SHIPPED_POLICY
 
@@ -66,7 +67,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     seed = args.seed
     if seed is None:
-        seed = int(np.random.default_rng().integers(1_000_000, 2_000_000))  # an unseen scene
+        seed = int(np.random.default_rng().integers(TEST_SEED_START, 2 * TEST_SEED_START))  # unseen
     pick, pour = generated_texts(sample_scene(seed))
     print(f'scene {seed}: "{pick}", then "{pour}"')
     report = run_command(
@@ -220,7 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="closed-loop evaluation on test scenes")
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")
     p.add_argument("--episodes", type=positive_int, default=100, metavar="N")
-    p.add_argument("--seed", type=seed_arg, default=1_000_000, metavar="S")
+    p.add_argument("--seed", type=seed_arg, default=TEST_SEED_START, metavar="S")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (resumable)")
     workers_arg(p)
     no_progress_arg(p)

@@ -9,6 +9,7 @@ from typing import Any
 from langpolicy.cli_args import no_progress_arg, positive_int, seed_arg, workers_arg
 from langpolicy.cli_export import add_export_parsers
 from langpolicy.cli_scale import add_backend_args, backend_of
+from langpolicy.constants import TEST_SEED_START
 
 
 def _shard_arg(text: str) -> object:
@@ -87,7 +88,9 @@ def add_data_parsers(sub: Any) -> None:
     p.add_argument(
         "--chunk-size", type=positive_int, default=50, metavar="C", help="seeds per file"
     )
-    p.add_argument("--allow-test-seeds", action="store_true", help="allow seeds >= 1000000")
+    p.add_argument(
+        "--allow-test-seeds", action="store_true", help=f"allow seeds >= {TEST_SEED_START}"
+    )
     p.add_argument("--heldout-words", action="store_true", help="sentences use held-out words")
     p.add_argument(
         "--frames",

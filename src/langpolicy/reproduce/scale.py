@@ -7,15 +7,16 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Final
 
+from langpolicy.constants import TEST_SEED_START, VALIDATION_SEED_START
 from langpolicy.errors import InvalidInputError, LangPolicyError, unknown
 from langpolicy.perception.network import NetworkConfig
 from langpolicy.policy.config import PolicyConfig
 
 REPRODUCE_VERSION: Final[int] = 1
 TRAIN_SEED: Final[int] = 0
-VAL_SEED: Final[int] = 900_000
+VAL_SEED: Final[int] = VALIDATION_SEED_START
 """The validation demonstrations start at the first validation seed (langpolicy.sim.seeds)."""
-EVAL_SEED: Final[int] = 1_000_000
+EVAL_SEED: Final[int] = TEST_SEED_START
 """Evaluation scenes start at the first test seed."""
 
 CONDITIONS: Final[dict[str, dict[str, bool]]] = {
@@ -60,7 +61,7 @@ class ReproduceScale:
     detector_steps: int
     policy_steps: int
     eval_episodes: int
-    """Closed-loop test episodes per condition (seeds from 1000000)."""
+    """Closed-loop test episodes per condition (seeds from TEST_SEED_START)."""
     conditions: tuple[str, ...] = tuple(CONDITIONS)
     detector_val_scenes: int = 300
     """Scenes of the detector's validation images (validation seeds from 950000)."""
