@@ -272,3 +272,25 @@ def test_the_initial_weights_come_from_the_seed_and_the_global_rng_is_left_alone
     assert _same_weights(a.policy, b.policy)
     c = Trainer(tiny(5, seed=1), data, None, tmp_path / "c", log=lambda _: None)
     assert not _same_weights(a.policy, c.policy)
+
+
+def test_resume_leaves_the_global_rng_alone(tmp_path: Path) -> None:
+    data = samples(6)
+    Trainer(tiny(10), data, None, tmp_path, log=lambda _: None).run(until=4)
+    torch.manual_seed(7)
+    before = torch.random.get_rng_state()
+    again = Trainer(tiny(10), data, None, tmp_path, log=lambda _: None)
+    again.resume()
+    assert torch.equal(torch.random.get_rng_state(), before)
+
+
+def test_loading_the_shipped_models_leaves_the_global_rng_alone() -> None:
+    from langpolicy.grounding.parser import _LOADED, load_grounder
+    from langpolicy.perception.detector import load_detector
+    from langpolicy.policy.checkpoint import load_policy
+
+    torch.manual_seed(11)
+    before = torch.random.get_rng_state()
+    _LOADED.clear()  # built from the file, not taken from the cache
+    load_policy(), load_detector(), load_grounder()
+    assert torch.equal(torch.random.get_rng_state(), before)

@@ -155,6 +155,8 @@ class Trainer:
             "step": torch.tensor(self.step),
             "best_val": torch.tensor(self.best_val),
             "optimizer": self.opt.state_dict(),
+            # the global generator: kept for state files read by versions that restored
+            # it; training draws only from data_gen
             "rng_torch": torch.get_rng_state(),
             "data_gen": self._gen.get_state(),
             "order": self._order,
@@ -169,7 +171,6 @@ class Trainer:
         saved, state = load_training_checkpoint(self.out, expect=self.cfg.policy)
         self.policy.load_state_dict(saved.state_dict())
         self.opt.load_state_dict(state["optimizer"])
-        torch.set_rng_state(state["rng_torch"])
         self._gen.set_state(state["data_gen"])
         self._order = state["order"]
         self._cursor = int(state["cursor"])

@@ -273,7 +273,8 @@ def load_grounder(path: str | Path | None = None) -> Grounder:
     slots = json.loads(meta.get("slots", "{}"))
     if slots != {k: list(v) for k, v in SLOT_VALUES.items()}:
         raise CheckpointError(f"{p} was trained for other slot values: {slots}")
-    net = ParserEnsemble(int(meta.get("members", "1")), int(meta["hidden"]))
+    with torch.random.fork_rng(devices=[]):  # initial weights the file replaces
+        net = ParserEnsemble(int(meta.get("members", "1")), int(meta["hidden"]))
     load_weights(net, p, "grounder")
     vocabulary = frozenset(json.loads(meta.get("vocabulary", "[]")))
     grounder = Grounder(net, json.loads(meta.get("info", "{}")), vocabulary)

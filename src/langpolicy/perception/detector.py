@@ -80,7 +80,8 @@ def load_detector(path: str | Path | None = None) -> Detector:
         dec_cfg = DecodeConfig(**json.loads(meta["decode"]))
     except (KeyError, ValueError, TypeError) as err:
         raise CheckpointError(f"{p}: damaged detector header ({err})") from err
-    net = DetectorNet(net_cfg)
+    with torch.random.fork_rng(devices=[]):  # initial weights the file replaces: the
+        net = DetectorNet(net_cfg)  # caller's global generator is not drawn from
     load_weights(net, p, "detector")
     return Detector(net, dec_cfg)
 

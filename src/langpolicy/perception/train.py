@@ -203,6 +203,10 @@ class DetectorTrainer:
                 "best": torch.tensor(self.best),
                 "train_seconds": torch.tensor(self.train_seconds),
                 "optimizer": self.opt.state_dict(),
+                # the global generator, kept so that state files stay readable by
+                # versions that restored it; training draws only from data_gen
+                # the global generator: kept for state files read by versions that restored
+                # it; training draws only from data_gen
                 "rng_torch": torch.get_rng_state(),
                 "data_gen": self._gen.get_state(),
                 "order": self._order,
@@ -224,7 +228,6 @@ class DetectorTrainer:
         self.net.load_state_dict(saved.net.state_dict())
         state = load_state(self.out / "state.pt")
         self.opt.load_state_dict(state["optimizer"])
-        torch.set_rng_state(state["rng_torch"])
         self._gen.set_state(state["data_gen"])
         self._order = state["order"]
         self._cursor = int(state["cursor"])

@@ -300,7 +300,8 @@ def _build(p: Path, meta: dict[str, str]) -> PolicyModule:
         encoder = meta["encoder"]
     except (KeyError, ValueError, TypeError, InvalidInputError) as err:
         raise CheckpointError(f"{p}: damaged header ({err})") from err
-    return build_policy(config, WordTable(encoder, vocab, dim))
+    with torch.random.fork_rng(devices=[]):  # initial weights, overwritten by the file's:
+        return build_policy(config, WordTable(encoder, vocab, dim))  # no draw is the caller's
 
 
 def extra_info(path: str | Path) -> dict[str, Any]:
