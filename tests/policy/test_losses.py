@@ -115,3 +115,15 @@ def test_loss_steps_come_from_the_given_generator_and_differ_between_sequences()
     b = sample_loss_steps(length, 8, torch.Generator().manual_seed(3))
     assert torch.equal(a, b)
     assert not torch.equal(a[0], a[1]) and not torch.equal(a[1], a[2])  # a draw per sequence
+
+
+def test_loss_steps_are_the_floor_of_a_float64_uniform_draw_times_the_span() -> None:
+    """The documented draw, computed here from the same generator: a = floor(u (T_b - 1))
+    with u ~ U[0, 1) in float64, one row per sequence."""
+    length = torch.tensor([9, 40, 3])
+    got = sample_loss_steps(length, 5, torch.Generator().manual_seed(8))
+    u = torch.rand(3, 5, generator=torch.Generator().manual_seed(8), dtype=torch.float64)
+    want = [
+        [math.floor(u[b, j].item() * (n - 1)) for j in range(5)] for b, n in enumerate([9, 40, 3])
+    ]
+    assert got.tolist() == want

@@ -133,6 +133,7 @@ CASES = [
     ([5, 3, 4], [0, 2, -1]),
     ([4, 4], [1, 1]),
     ([6, 2, 5, 3], [-1, -1, 0, 2]),
+    ([4, 1, 3], [0, 1, 2]),  # a one-step sequence: no pair, weight 0 when sampled
 ]
 
 
@@ -162,11 +163,37 @@ def test_sampled_steps_weigh_each_sequence_by_its_length(
     assert loss.item() == pytest.approx(want["loss"], rel=1e-5)
 
 
-def test_the_attention_accuracy_counts_the_labelled_samples() -> None:
-    out, t = _batch(3, [4, 4, 4], [0, 1, -1])
+@pytest.mark.parametrize(
+    "labels, want",
+    [([0, 1, -1], 0.5), ([0, 2, 1], 1 / 3), ([-1, 2, -1], 0.0), ([0, -1, -1], 1.0)],
+)
+def test_the_attention_accuracy_counts_the_labelled_samples(labels: list[int], want: float) -> None:
+    out, t = _batch(3, [4, 4, 4], labels)
+    # the most attended candidate: 0, 0, 2 (the labels 0 and 2 agree with rows 0 and 2)
+    attention = torch.tensor([[0.7, 0.2, 0.1, 0.0], [0.5, 0.3, 0.2, 0.0], [0.1, 0.3, 0.6, 0.0]])
+    out = PolicyOutputs(out.e, attention, out.logits, out.control, out.steps)
     _, info = objective(out, t, WEIGHTS)
-    top = out.attention.argmax(-1).tolist()  # type: ignore[union-attr]
-    assert info["attention_accuracy"] == pytest.approx(np.mean([top[0] == 0, top[1] == 1]))
+    assert info["attention_accuracy"] == pytest.approx(want)
+
+
+def test_attention_without_logits_has_no_accuracy() -> None:
+    out, t = _batch(3, [4, 4], [0, 1])
+    out = PolicyOutputs(out.e, out.attention, None, out.control, out.steps)
+    _, info = objective(out, t, WEIGHTS)
+    assert info["attention"] == 0.0 and math.isnan(info["attention_accuracy"])
+
+
+@pytest.mark.parametrize("points, whole", [(0, False), (1, True), (2, True)])
+def test_the_whole_trajectory_term_needs_a_primitive_and_points_above_zero(
+    points: int, whole: bool
+) -> None:
+    out, t = _batch(7, [5, 3], [0, 1])
+    _, info = objective(out, t, WEIGHTS, decode, points)
+    want = reference(out, t, points)
+    assert info["trajectory"] == pytest.approx(want["trajectory"], rel=1e-5)
+    assert (info["trajectory"] != pytest.approx(info["next_step"])) == whole
+    _, default = objective(out, t, WEIGHTS, decode)  # points default to 0: no whole term
+    assert default["trajectory"] == pytest.approx(default["next_step"])
 
 
 def test_a_variant_without_w_delta_or_attention_has_only_its_terms() -> None:
@@ -216,6 +243,7 @@ def test_a_sharded_count_below_one_is_floored_at_one() -> None:
     sums = {
         "phase": want["phase"] * float(t.mask.sum()),
         "delta": want["delta"] * len(t.length),
+        "attention": want["attention"] * 2,  # two labelled samples
     }
     for k, v in sums.items():
         assert info[k] == pytest.approx(v, rel=1e-5), k
