@@ -22,7 +22,8 @@ WEIGHTS = LossWeights(attention=2.0, trajectory=3.0, phase=5.0, weights=7.0, del
 
 
 def decode(phases: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """(..., Q), (..., D * BASIS) -> (..., Q, D)."""
+    """(..., Q), (..., D * BASIS) -> (..., Q, D): the `Decode` contract, leading dims equal."""
+    assert phases.shape[:-1] == w.shape[:-1], (phases.shape, w.shape)
     w = w.reshape(*w.shape[:-1], D, BASIS)
     return w[..., None, :, 0] + w[..., None, :, 1] * phases[..., :, None]
 
@@ -169,8 +170,8 @@ def test_sampled_steps_weigh_each_sequence_by_its_length(
 )
 def test_the_attention_accuracy_counts_the_labelled_samples(labels: list[int], want: float) -> None:
     out, t = _batch(3, [4, 4, 4], labels)
-    # the most attended candidate: 0, 0, 2 (the labels 0 and 2 agree with rows 0 and 2)
-    attention = torch.tensor([[0.7, 0.2, 0.1, 0.0], [0.5, 0.3, 0.2, 0.0], [0.1, 0.3, 0.6, 0.0]])
+    # the most attended candidate per row: 0, 0, 2 (the batch's largest is row 2's)
+    attention = torch.tensor([[0.7, 0.2, 0.1, 0.0], [0.5, 0.3, 0.2, 0.0], [0.05, 0.05, 0.9, 0.0]])
     out = PolicyOutputs(out.e, attention, out.logits, out.control, out.steps)
     _, info = objective(out, t, WEIGHTS)
     assert info["attention_accuracy"] == pytest.approx(want)
