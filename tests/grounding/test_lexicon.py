@@ -98,3 +98,32 @@ def test_an_unknown_word_near_no_size_or_shape_word_leaves_the_parser_alone(
 def test_the_colour_word_is_left_to_the_colour_survey(shipped: Grounder) -> None:
     belief = shipped.parse("pour some into the salmon bowl")
     assert belief.color_word == "salmon" and all(r.word != "salmon" for r in belief.lexicon)
+
+
+def test_a_known_word_is_never_looked_up(shipped: Grounder) -> None:
+    # "little" is a size word of the corpus, and here a quantity: the parsers read it in
+    # context, and only words outside the vocabulary go to the lexicon
+    belief = shipped.parse("pour a little into the large bowl")
+    assert "little" in shipped.vocabulary and belief.lexicon == ()
+    assert belief.value("size") == "large" and belief.value("quantity") == "some"
+
+
+def test_each_slot_takes_its_first_unknown_word_and_slots_read_apart(shipped: Grounder) -> None:
+    both = shipped.parse("pour some into the enormous cylindrical bowl")
+    assert [(r.word, r.slot, r.value) for r in both.lexicon] == [
+        ("enormous", "size", "large"),
+        ("cylindrical", "shape", "round"),
+    ]
+    first = shipped.parse("pick up the miniature enormous cup")
+    assert first.value("size") == "small" and [r.word for r in first.lexicon] == ["miniature"]
+
+
+def test_a_grounder_reads_unknown_words_with_the_lexicon_it_is_given(shipped: Grounder) -> None:
+    vocab = frozenset({"huge", "grab"} | shipped.vocabulary)
+    vectors = {w: np.array([0.0, 1.0]) for w in vocab}
+    vectors["huge"] = np.array([1.0, 0.0])
+    vectors["vast"] = _at(0.9)  # nearest "huge"
+    lexicon = Lexicon(vocab, 0.5, embed=lambda ws: np.stack([vectors[w] for w in ws]))
+    grounder = Grounder(shipped.net, shipped.info, shipped.vocabulary, lexicon)
+    assert grounder.lexicon is lexicon
+    assert grounder.parse("grab the vast cup").value("size") == "large"
