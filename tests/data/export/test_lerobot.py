@@ -306,7 +306,7 @@ def test_a_failed_export_leaves_out_as_it_was(
     def broken(*args: Any, **kw: Any) -> Any:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(lerobot, "_write_tasks", broken)
+    monkeypatch.setattr(lerobot, "write_tasks", broken)
     with pytest.raises(DatasetError, match=r"No space left on device.*is unchanged"):
         export_lerobot(frames_dataset, out, overwrite=True, progress=False)
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before

@@ -8,7 +8,6 @@ Written with pyarrow and the ffmpeg of imageio-ffmpeg: the lerobot package is no
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,18 @@ from tqdm import tqdm
 
 from langpolicy.constants import CONTROL_HZ
 from langpolicy.data.export.feature_stats import ImageStats, RunningStats
+from langpolicy.data.export.layout import (
+    CHUNKS_SIZE,
+    DATA_FILE_MB,
+    DATA_PATH,
+    EPISODES_PATH,
+    VIDEO_FILE_MB,
+    VIDEO_PATH,
+    DataWriter,
+    VideoWriter,
+    write_json,
+    write_tasks,
+)
 from langpolicy.data.export.source import (
     SourceDataset,
     SourceEpisode,
@@ -29,20 +40,12 @@ from langpolicy.data.export.source import (
 )
 from langpolicy.data.export.target import ExportError, commit_output, prepare_output
 from langpolicy.data.schema import CANDIDATE_DIM, MAX_CANDIDATES
-from langpolicy.data.video import DEFAULT_CRF, Mp4Writer, VideoSettings
+from langpolicy.data.video import DEFAULT_CRF, VideoSettings
 from langpolicy.sim.robot import JOINT_NAMES
 
 CODEBASE_VERSION: Final[str] = "v3.0"
 ROBOT_TYPE: Final[str] = "ur5e"
 """A simulated arm with the UR5e's kinematics and a parallel-jaw gripper."""
-CHUNKS_SIZE: Final[int] = 1000
-"""Files per chunk folder (LeRobot's default)."""
-DATA_FILE_MB: Final[int] = 100
-VIDEO_FILE_MB: Final[int] = 200
-DATA_PATH: Final[str] = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
-VIDEO_PATH: Final[str] = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
-EPISODES_PATH: Final[str] = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
-TASKS_PATH: Final[str] = "meta/tasks.parquet"
 CAMERA_EVERY_STEP: Final[str] = "observation.images.front"
 """The camera key when the dataset holds a frame at every step (`generate --frames`)."""
 CAMERA_SUBTASK_START: Final[str] = "observation.images.subtask_start"
@@ -120,86 +123,6 @@ def features(
     }
 
 
-class _Files:
-    """chunk-CCC/file-FFF numbering: a new chunk folder every CHUNKS_SIZE files."""
-
-    def __init__(self) -> None:
-        self.chunk = 0
-        self.file = 0
-
-    def advance(self) -> None:
-        self.file += 1
-        if self.file == CHUNKS_SIZE:
-            self.chunk, self.file = self.chunk + 1, 0
-
-
-class _DataWriter:
-    """Frames into data/ parquet files of about DATA_FILE_MB each (whole episodes per file)."""
-
-    def __init__(self, root: Path) -> None:
-        self.root = root
-        self.files = _Files()
-        self.tables: list[pa.Table] = []
-        self.nbytes = 0
-
-    def add(self, table: pa.Table) -> tuple[int, int]:
-        where = (self.files.chunk, self.files.file)
-        self.tables.append(table)
-        self.nbytes += table.nbytes
-        if self.nbytes >= DATA_FILE_MB * 2**20:
-            self.flush()
-        return where
-
-    def flush(self) -> None:
-        if not self.tables:
-            return
-        path = self.root / DATA_PATH.format(
-            chunk_index=self.files.chunk, file_index=self.files.file
-        )
-        path.parent.mkdir(parents=True, exist_ok=True)
-        pq.write_table(pa.concat_tables(self.tables), path)
-        self.tables, self.nbytes = [], 0
-        self.files.advance()
-
-
-class _VideoWriter:
-    """Frames into videos/<key>/ mp4 files of about VIDEO_FILE_MB each (whole episodes)."""
-
-    def __init__(self, root: Path, key: str, settings: VideoSettings) -> None:
-        self.root, self.key, self.settings = root, key, settings
-        self.files = _Files()
-        self.writer: Mp4Writer | None = None
-
-    def add(self, parts: list[np.ndarray]) -> dict[str, Any]:
-        """Append an episode's frames, given as (T_i, H, W, 3) parts; its episodes row."""
-        if self.writer is None:
-            path = self.root / VIDEO_PATH.format(
-                video_key=self.key, chunk_index=self.files.chunk, file_index=self.files.file
-            )
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self.writer = Mp4Writer(path, self.settings)
-        start = self.writer.frames
-        for frames in parts:
-            self.writer.extend(frames)
-        fps, k = self.settings.fps, f"videos/{self.key}"
-        row = {
-            f"{k}/chunk_index": self.files.chunk,
-            f"{k}/file_index": self.files.file,
-            f"{k}/from_timestamp": start / fps,
-            f"{k}/to_timestamp": self.writer.frames / fps,
-        }
-        path = self.writer.path  # ffmpeg creates it a little after the first frames
-        if path.exists() and path.stat().st_size >= VIDEO_FILE_MB * 2**20:
-            self.close()
-        return row
-
-    def close(self) -> None:
-        if self.writer is not None:
-            self.writer.close()
-            self.writer = None
-            self.files.advance()
-
-
 def _vectors(rows: np.ndarray) -> pa.FixedSizeListArray:
     flat = pa.array(np.ascontiguousarray(rows, dtype=np.float32).reshape(-1), pa.float32())
     return pa.FixedSizeListArray.from_arrays(flat, rows.shape[1])
@@ -249,52 +172,13 @@ def _splits(source: SourceDataset, split_of_episode: list[str]) -> dict[str, str
     return out
 
 
-def _write_tasks(root: Path, tasks: dict[str, int]) -> None:
-    """meta/tasks.parquet: task_index with the sentence as the (pandas) index named "task",
-    which is how LeRobot reads it back."""
-    table = pa.table(
-        {
-            "task_index": pa.array(list(tasks.values()), pa.int64()),
-            "task": pa.array(list(tasks), pa.string()),
-        }
-    )
-    pandas_meta = {
-        "index_columns": ["task"],
-        "column_indexes": [],
-        "columns": [
-            {
-                "name": "task_index",
-                "field_name": "task_index",
-                "pandas_type": "int64",
-                "numpy_type": "int64",
-                "metadata": None,
-            },
-            {
-                "name": "task",
-                "field_name": "task",
-                "pandas_type": "unicode",
-                "numpy_type": "object",
-                "metadata": None,
-            },
-        ],
-        "pandas_version": "2.0.0",
-    }
-    pq.write_table(
-        table.replace_schema_metadata({"pandas": json.dumps(pandas_meta)}), root / TASKS_PATH
-    )
-
-
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    path.write_text(json.dumps(data, indent=4) + "\n", encoding="utf-8")
-
-
 class _Export:
     """The export under way in OUT.partial: frames, videos and the metadata gathered."""
 
     def __init__(self, src: SourceDataset, partial: Path, settings: VideoSettings) -> None:
         self.src, self.partial, self.settings = src, partial, settings
         self.key = CAMERA_EVERY_STEP if src.frames else CAMERA_SUBTASK_START
-        self.data, self.video = _DataWriter(partial), _VideoWriter(partial, self.key, settings)
+        self.data, self.video = DataWriter(partial), VideoWriter(partial, self.key, settings)
         self.tasks: dict[str, int] = {}
         self.rows: list[dict[str, Any]] = []
         names = ("observation.state", "action", ENVIRONMENT_STATE, "phase", "timestamp")
@@ -344,11 +228,11 @@ class _Export:
         episodes_path = self.partial / EPISODES_PATH.format(chunk_index=0, file_index=0)
         episodes_path.parent.mkdir(parents=True)
         pq.write_table(pa.Table.from_pylist(self.rows), episodes_path)
-        _write_tasks(self.partial, self.tasks)
-        _write_json(meta / "info.json", self.info(self.shape))
+        write_tasks(self.partial, self.tasks)
+        write_json(meta / "info.json", self.info(self.shape))
         stats = {k: st.as_json() for k, st in self.stats.items()}
         stats[self.key] = self.image_stats.as_json()
-        _write_json(meta / "stats.json", stats)
+        write_json(meta / "stats.json", stats)
         s = self.settings
         provenance = {
             "source": str(self.src.root.resolve()),
@@ -356,7 +240,7 @@ class _Export:
             "frames": "every step" if self.src.frames else "sub-task start image, held",
             "video": {"codec": s.codec, "pix_fmt": s.pix_fmt, "crf": s.crf, "preset": s.preset},
         }
-        _write_json(meta / "langpolicy.json", provenance)
+        write_json(meta / "langpolicy.json", provenance)
 
     def info(self, shape: tuple[int, int, int]) -> dict[str, Any]:
         return {
