@@ -1,12 +1,12 @@
 """`reproduce tableN` at a tiny fake scale: every row trained once per training seed (the
 seed in the run's key and passed to the trainer), runs cached by the hash of their config,
 seed and data, finished runs skipped, a killed table or evaluation continued, budgets in
-steps only, the shipped policy's rows; the paper's figures; the CLI."""
+steps only, the shipped policy's rows (the paper's figures: test_paper.py; the CLI:
+test_tables_cli.py; the run lock and payload: test_runs.py)."""
 
 from __future__ import annotations
 
 import json
-import re
 import statistics
 from dataclasses import replace
 from pathlib import Path
@@ -17,17 +17,14 @@ import pytest
 
 import langpolicy.evaluate.evaluate as evaluate_module
 import langpolicy.train as train_module
-from langpolicy.cli import build_parser, main
+from langpolicy.cli import build_parser
 from langpolicy.policy.config import PolicyConfig
-from langpolicy.policy.variants import VARIANTS
 from langpolicy.reproduce import runs, tables
-from langpolicy.reproduce.paper import PAPER_FIGURES
-from langpolicy.reproduce.rows import TABLES, Row, check_tables
+from langpolicy.reproduce.rows import TABLES, Row
 from langpolicy.reproduce.scale import ReproduceError, ReproduceScale
 
 from .fakes import metrics
 
-PAPER_TABLES = Path(__file__).parent / "data" / "paper_tables.tex"
 """The paper's three tabular environments, copied from its LaTeX source."""
 
 TINY = ReproduceScale(
@@ -259,42 +256,6 @@ def test_rows_out_of_range_are_refused_and_the_cli_parses_ranges(tmp_path: Path)
                                    "--rows", "9-7"])  # fmt: skip
 
 
-def test_a_run_in_use_by_another_process_is_waited_for(tmp_path: Path) -> None:
-    """Single-threaded and clock-free: the other holder lets go when it is told that we wait
-    (the log line comes before the blocking call), and the lock is ours inside the block."""
-    import fcntl
-
-    run = tmp_path / "runs" / "abc"
-    run.mkdir(parents=True)
-    said: list[str] = []
-
-    def held() -> bool:
-        """Whether anyone holds the run's lock (probed through a file of our own)."""
-        with open(run / ".lock", "a") as probe:
-            try:
-                fcntl.flock(probe, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                return True
-            fcntl.flock(probe, fcntl.LOCK_UN)
-            return False
-
-    with open(run / ".lock", "a") as other:  # another process's open file holds the run
-        fcntl.flock(other, fcntl.LOCK_EX)
-
-        def log(line: str) -> None:
-            said.append(line)
-            assert held()  # still the other's when we are told to wait
-            fcntl.flock(other, fcntl.LOCK_UN)  # the other finishes
-
-        with runs.run_lock(run, log):
-            assert said == ["  run abc is busy in another process; waiting for it"]
-            assert held()  # ours now
-        assert not held()  # released on leaving the block
-    with runs.run_lock(run, said.append):  # a free run is taken without a word
-        assert held()
-    assert len(said) == 1 and not held()
-
-
 def test_other_data_another_seed_or_another_config_is_another_run(
     fakes: Fakes, tmp_path: Path
 ) -> None:
@@ -315,18 +276,6 @@ def test_other_data_another_seed_or_another_config_is_another_run(
         runs.TrainSpec(PolicyConfig(), 10, seed=-1)
     with pytest.raises(ValueError, match="steps must be an integer >= 1"):
         runs.TrainSpec(PolicyConfig(), 0)
-
-
-def test_a_run_has_no_wall_clock_budget_and_old_runs_are_not_reused() -> None:
-    """Version 2 of a run's payload: the steps are the whole budget. A version-1 key (the
-    same config under a 12-minute budget, langpolicy 19b207f) no longer matches."""
-    from langpolicy.reproduce.scale import SHIPPED_RECIPE
-
-    spec = runs.TrainSpec(SHIPPED_RECIPE, 12000)
-    payload = spec.payload("abc")
-    assert payload["version"] == 2 and "budget_minutes" not in payload
-    assert payload["train"]["budget_minutes"] == 0.0 and payload["train"]["seed"] == 0
-    assert spec.key("abc") != "a86ca817143ecacc"  # that config's version-1 key
 
 
 def test_given_data_and_detector_replace_the_generated_ones(
@@ -431,80 +380,6 @@ def test_an_interrupted_run_resumes_from_its_last_checkpoint(
     monkeypatch.setattr(train_module.Trainer, "resume", recording_resume)
     done = runs.train_run(tmp_path / "run", spec, "d", [], [], log=lambda _: None)
     assert resumed == [1] and done["step"] == 4
-
-
-def test_the_tables_cover_every_variant_and_the_papers_rows() -> None:
-    check_tables()
-    used = {r.variant for t in TABLES.values() for r in t.rows}
-    assert used == set(VARIANTS)
-    assert [r.evaluation.mode for r in TABLES["table1"].rows] == ["gt", "cl"] * 4
-    conditions = [r.evaluation.condition for r in TABLES["table3"].rows]
-    assert conditions == ["normal", "illumination", "heldout_words"] * 2
-    for name in ("table1", "table3"):  # ours twice: the table's recipe, the shipped file
-        shipped = [r for r in TABLES[name].rows if r.shipped]
-        ours = [r for r in TABLES[name].rows if r.variant == "ours" and not r.shipped]
-        assert [r.evaluation for r in shipped] == [r.evaluation for r in ours]
-    assert not any(r.shipped for r in TABLES["table2"].rows)
-    bad = replace(TABLES["table1"], rows=(Row("x", "x", "full-rnn", shipped=True),))
-    with pytest.raises(ValueError, match="a shipped row trains nothing"):
-        check_tables({"table1": bad})
-    for name, table in TABLES.items():
-        for r in table.rows:
-            assert (r.key in PAPER_FIGURES[name]) == r.paper, (name, r.key)
-            if r.paper:
-                assert set(PAPER_FIGURES[name][r.key]) == set(table.columns)
-
-
-def _tex_rows(tex: str, label: str) -> list[list[float]]:
-    body = tex[: tex.index(f"\\label{{{label}}}")]
-    body = body[body.rindex("\\begin{tabular") :]
-    rows = []
-    for line in body.split("\\\\"):
-        cells = [c.strip() for c in line.split("&")]
-        numbers = [re.sub(r"\\textbf\{([^}]*)\}", r"\1", c) for c in cells]
-        values = [float(c) for c in numbers if re.fullmatch(r"[0-9]+\.[0-9]+", c)]
-        if len(values) >= 6:
-            rows.append(values)
-    return rows
-
-
-def test_the_papers_figures_are_the_ones_in_its_latex_source() -> None:
-    tex = PAPER_TABLES.read_text()
-    for name, label in (("table1", "tab:baselines"), ("table2", "tab:results")):
-        figures = PAPER_FIGURES[name]
-        keys = [r.key for r in TABLES[name].rows if r.paper]
-        ours = [[figures[k][c] for c in TABLES[name].columns] for k in keys]
-        assert _tex_rows(tex, label) == ours, name
-    generalization = _tex_rows(tex, "tab:generalization")
-    t3 = [[PAPER_FIGURES["table3"][k][c] for c in TABLES["table3"].columns] for k in
-          ("illumination", "heldout_words", "normal")]  # fmt: skip
-    assert generalization == t3
-
-
-def test_the_cli_takes_a_table_seeds_and_a_results_directory(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    args = build_parser().parse_args(["reproduce", "table2", "--scale", "paper", "--out", "d"])
-    assert (args.table, args.seeds, args.results) == ("table2", None, "docs/results")
-    seen: dict[str, Any] = {}
-    monkeypatch.setattr(tables, "reproduce_table", lambda *a, **kw: seen.update(a=a, kw=kw))
-    argv = ["reproduce", "table1", "--scale", "small", "--out", str(tmp_path / "o")]
-    assert main([*argv, "--results", str(tmp_path / "r")]) == 0
-    assert seen["a"] == ("table1", str(tmp_path / "o"), "small")
-    assert "seeds" not in seen["kw"] and seen["kw"]["results_dir"] == str(tmp_path / "r")
-    assert main([*argv, "--seeds", "0-1,5"]) == 0 and seen["kw"]["seeds"] == [0, 1, 5]
-    with pytest.raises(SystemExit):
-        main([*argv, "--seeds", "-1"])
-    assert "training seeds from 0" in capsys.readouterr().err
-    with pytest.raises(SystemExit):  # no wall-clock budget any more
-        main([*argv, "--budget-minutes", "90"])
-    assert "unrecognized arguments: --budget-minutes" in capsys.readouterr().err
-    assert main(["reproduce", "--scale", "small", "--out", "o", "--seeds", "0"]) == 2
-    assert "--seeds applies to table1|table2|table3" in capsys.readouterr().err
-    assert main([*argv, "--data", "tr", "va", "--detector", "d.safetensors"]) == 0
-    assert seen["kw"]["data"] == ["tr", "va"] and seen["kw"]["detector"] == "d.safetensors"
-    assert main(["reproduce", "--scale", "small", "--out", "o", "--detector", "d"]) == 2
-    assert "--detector applies to table1|table2|table3" in capsys.readouterr().err
 
 
 def test_an_unknown_table_or_bad_seeds_are_refused(tmp_path: Path) -> None:
