@@ -25,7 +25,7 @@ export MUJOCO_GL=${MUJOCO_GL:-egl}
 # module (under src/langpolicy/) -> the tests that mirror it
 declare -A TESTS=(
   [evaluate/metrics.py]="tests/evaluate/test_metrics.py tests/evaluate/test_metrics_properties.py"
-  [evaluate/runner.py]="tests/evaluate/test_runner_rules.py"
+  [evaluate/runner.py]="tests/evaluate/test_runner_rules.py tests/evaluate/test_runner_grounding.py"
   [evaluate/selection.py]="tests/evaluate/test_selection.py"
   [sim/success.py]="tests/sim/test_success.py"
   [lang/describe.py]="tests/lang/test_describe.py tests/lang/test_properties.py tests/grounding/test_resolve.py"
