@@ -2,7 +2,8 @@
 milliseconds: a sub-task ends on the step the policy says done or at its step limit (a
 time-out fails whatever the physics says), the pick is judged 20 steps after it ends and the
 pour 10 steps after, a blow-up ends the episode (grounding and judging by the sentences:
-test_runner_grounding.py). Expected step counts are hand-added from the rule (pick + 20 + pour + 10)."""
+test_runner_grounding.py). Expected step counts are hand-added from the rule (pick + 20 +
+pour + 10)."""
 
 from __future__ import annotations
 
