@@ -14,6 +14,7 @@ import socket
 from pathlib import Path
 from typing import Any, Final
 
+from langpolicy.atomic import replace_with
 from langpolicy.errors import InvalidInputError, LangPolicyError
 from langpolicy.evaluate.metrics import summarize
 
@@ -76,15 +77,9 @@ def _write_error(path: Path, err: OSError) -> EvaluationError:
 
 
 def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
-        with open(tmp, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        replace_with(path, text.encode())
     except OSError as err:
-        tmp.unlink(missing_ok=True)
         raise _write_error(path, err) from None
 
 

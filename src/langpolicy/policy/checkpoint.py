@@ -14,6 +14,7 @@ from typing import Any, Final
 import torch
 from safetensors.torch import save
 
+from langpolicy.atomic import replace_with
 from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.policy.base import PolicyModule
 from langpolicy.policy.config import PolicyConfig
@@ -74,24 +75,14 @@ def _weights_bytes(policy: PolicyModule, meta: dict[str, str]) -> bytes:
 
 
 def _write_file(p: Path, data: bytes) -> None:
-    """`data` to `p` atomically (temporary file, fsync, rename); a failed write (ENOSPC,
-    EFBIG, EIO) is a CheckpointError naming the file, which is left as it was."""
-    tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
+    """`data` to `p` atomically (`atomic.replace_with`); a failed write (ENOSPC, EFBIG, EIO)
+    is a CheckpointError naming the file, which is left as it was."""
     try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
+        replace_with(p, data)
     except OSError as err:
-        tmp.unlink(missing_ok=True)
         raise CheckpointError(
             f"writing {p} failed ({_why(err)}); the file there is unchanged"
         ) from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _why(err: BaseException) -> str:
