@@ -24,7 +24,6 @@ and mode (DIR/<arm>/eval-<mode>/). Prints a table and ends with `name: value` li
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 from collections.abc import Iterator
@@ -40,6 +39,7 @@ from langpolicy.policy.base import ActOutput, check_state, smooth_gripper, step_
 from langpolicy.policy.variants import ff_step
 from langpolicy.provenance import stamped
 from langpolicy.reproduce.scale import EVAL_SEED, SHIPPED_RECIPE
+from small_training import training_parser
 
 ARMS = ("state", "own")
 
@@ -139,15 +139,9 @@ def main() -> None:
     from langpolicy.reproduce.runs import first_episodes
     from langpolicy.train import load_samples
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--data", nargs=2, required=True, metavar=("TRAIN", "VAL"))
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--episodes", type=int, default=200)
-    ap.add_argument("--steps", type=int, default=2000)
-    ap.add_argument("--seed", type=int, default=0)
+    ap = training_parser(__doc__)
     ap.add_argument("--eval", type=int, default=20)
     ap.add_argument("--gt", action="store_true", help="also score arm state in GT mode")
-    ap.add_argument("--json", default=None)
     args = ap.parse_args()
     torch.set_num_threads(1)
     out = Path(args.out)

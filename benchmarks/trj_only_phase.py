@@ -19,7 +19,6 @@ Training is resumable per variant (DIR/<variant>/). Prints a table and ends with
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -30,6 +29,7 @@ import torch
 
 from langpolicy.provenance import stamped
 from langpolicy.reproduce.scale import SHIPPED_RECIPE
+from small_training import training_parser
 
 VARIANTS = ("loss-trajectory-only", "ours")
 STOP = 0.95
@@ -99,13 +99,7 @@ def main() -> None:
     from langpolicy.reproduce.runs import first_episodes
     from langpolicy.train import load_samples
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--data", nargs=2, required=True, metavar=("TRAIN", "VAL"))
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--episodes", type=int, default=200)
-    ap.add_argument("--steps", type=int, default=2000)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--json", default=None)
+    ap = training_parser(__doc__)
     args = ap.parse_args()
     torch.set_num_threads(1)
     samples = first_episodes(load_samples([args.data[0]], "train"), args.episodes)
