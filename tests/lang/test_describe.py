@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from functools import cache
 
 import numpy as np
 import pytest
 
+from lang.describe_cases import draws, objs, pick_owner, rng
 from langpolicy.errors import InvalidInputError
 from langpolicy.lang.describe import (
     FEATURE_SET_NAMES,
-    Description,
-    bowl_phrases,
     count_reachable,
     describe_pick,
     describe_pour,
@@ -22,7 +20,7 @@ from langpolicy.lang.describe import (
     pick_fills,
     pour_fills,
 )
-from langpolicy.lang.templates import PICK_TEMPLATES, count_fills, pour_templates, render_all
+from langpolicy.lang.templates import PICK_TEMPLATES, pour_templates, render_all
 from langpolicy.lang.vocabulary import (
     COLOR_WORDS,
     HELDOUT_WORDS,
@@ -30,40 +28,9 @@ from langpolicy.lang.vocabulary import (
     SHAPE_WORDS,
     SIZE_WORDS,
 )
-from langpolicy.sim.objects import OBJECT_CLASSES, ObjectClass, object_class
+from langpolicy.sim.objects import ObjectClass, object_class
 
 WORD_RE = re.compile(r"^[a-z]+( [a-z]+)*$")
-
-
-def objs(*ids: str) -> list[ObjectClass]:
-    return [object_class(i) for i in ids]
-
-
-def rng(seed: int = 0) -> np.random.Generator:
-    return np.random.default_rng(seed)
-
-
-def random_scenes(seed: int, n: int) -> list[list[ObjectClass]]:
-    g = rng(seed)
-    return [
-        [OBJECT_CLASSES[int(i)] for i in g.choice(len(OBJECT_CLASSES), g.integers(2, 8), False)]
-        for _ in range(n)
-    ]
-
-
-def draws(seed: int, n: int, heldout: bool) -> list[Description]:
-    """Pick and pour descriptions over `n` random scenes."""
-    g = rng(seed)
-    out: list[Description] = []
-    for scene in random_scenes(seed + 1, n):
-        cups = [o.id for o in scene if o.kind == "cup"]
-        bowls = [o.id for o in scene if o.kind == "bowl"]
-        if cups:
-            out.append(describe_pick(scene, cups[int(g.integers(len(cups)))], g, heldout))
-        if bowls:
-            q = "some" if g.random() < 0.5 else "all"
-            out.append(describe_pour(scene, bowls[int(g.integers(len(bowls)))], q, g, heldout))  # type: ignore[arg-type]
-    return out
 
 
 def contains(text: str, phrase: str) -> bool:
@@ -275,63 +242,6 @@ def test_generator_leaves_global_random_state_alone() -> None:
 
 
 # --- reachable descriptions -----------------------------------------------------------------
-
-
-@cache
-def pick_owner() -> dict[str, str]:
-    """Every reachable pick sentence -> the text of the template that renders it."""
-    fills = pick_fills()
-    return {s: t.text for t in PICK_TEMPLATES for s in render_all(t, fills)}
-
-
-def all_pick_sentences() -> set[str]:
-    return set(pick_owner())
-
-
-def test_at_least_100000_distinct_descriptions_are_reachable() -> None:
-    assert count_reachable() >= 100_000
-    assert count_reachable() == count_reachable("pick") + count_reachable("pour")
-    assert count_reachable(include_heldout=True) > count_reachable()
-
-
-def test_pick_count_equals_exhaustive_enumeration() -> None:
-    fills = pick_fills()
-    total = sum(len(list(render_all(t, fills))) for t in PICK_TEMPLATES)
-    assert count_reachable("pick") == len(pick_owner()) == total
-
-
-def test_generated_pick_sentences_are_among_the_enumerated_ones() -> None:
-    for d in draws(seed=61, n=400, heldout=False):
-        if d.quantity is None:
-            assert d.text in all_pick_sentences(), d.text
-
-
-def test_pour_count_is_exact_on_a_sample_of_bowl_phrases() -> None:
-    """Rendering is injective: sampled enumeration matches the counting formula."""
-    g = rng(7)
-    phrases = sorted(bowl_phrases(include_heldout=True))
-    listed = [p for p in phrases if " and " in p]  # the riskiest: "... that is small and red"
-    others = [p for p in phrases if " and " not in p]
-    sample = [listed[int(i)] for i in g.choice(len(listed), 40, replace=False)]
-    sample += [others[int(i)] for i in g.choice(len(others), 30, replace=False)]
-    for quantity in ("some", "all"):
-        fills = {**pour_fills(quantity, include_heldout=True), "bowl_phrase": frozenset(sample)}
-        templates = pour_templates(quantity)
-        texts = {s for t in templates for s in render_all(t, fills)}
-        assert len(texts) == sum(count_fills(t, fills) for t in templates)
-
-
-def test_generated_pour_sentences_use_enumerated_bowl_phrases() -> None:
-    phrases = bowl_phrases()
-    for d in draws(seed=71, n=300, heldout=False):
-        if d.quantity is not None:
-            words = d.text.split()
-            spans = {
-                " ".join(words[i:j])
-                for i in range(len(words))
-                for j in range(i + 1, len(words) + 1)
-            }
-            assert spans & phrases, d.text
 
 
 # --- bad inputs -------------------------------------------------------------------------------
