@@ -13,6 +13,7 @@ and logs. gloo on the CPU, nccl on CUDA.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -84,25 +85,56 @@ def _sum_over_ranks(count: torch.Tensor) -> tuple[torch.Tensor, int]:
 
 
 def wrap(policy: torch.nn.Module, device: torch.device) -> torch.nn.Module:
-    """The policy under DistributedDataParallel (one device per process on CUDA)."""
+    """The policy under DistributedDataParallel (one device per process on CUDA). Its buffers
+    (the normalizer's bounds, the basis centres) are fixed before training and DDP copies
+    rank 0's at construction, so they are not broadcast again before every forward: that
+    would be one more point a step where the ranks wait for each other."""
     if device.type != "cuda":
-        return torch.nn.parallel.DistributedDataParallel(policy)
+        return torch.nn.parallel.DistributedDataParallel(policy, broadcast_buffers=False)
     index = device.index if device.index is not None else torch.cuda.current_device()
-    return torch.nn.parallel.DistributedDataParallel(policy, device_ids=[index])
+    return torch.nn.parallel.DistributedDataParallel(
+        policy, device_ids=[index], broadcast_buffers=False
+    )
+
+
+class RankMeans(Mapping[str, float]):
+    """The info dict averaged over the ranks, its all-reduce started asynchronously: it runs
+    behind the backward (gloo takes collectives in order) and is waited for on first read."""
+
+    def __init__(self, info: dict[str, float], world: int) -> None:
+        self._keys = sorted(info)
+        self._values = torch.tensor([info[k] for k in self._keys], dtype=torch.float64)
+        self._work: Any = dist.all_reduce(self._values, async_op=True)
+        self._world = world
+        self._means: dict[str, float] | None = None
+
+    def _resolved(self) -> dict[str, float]:
+        if self._means is None:
+            self._work.wait()
+            values = self._values.tolist()
+            self._means = {k: v / self._world for k, v in zip(self._keys, values, strict=True)}
+        return self._means
+
+    def __getitem__(self, key: str) -> float:
+        return self._resolved()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
 
 
 def sharded_loss(
     model: torch.nn.Module, batch: dict[str, torch.Tensor], ranks: Ranks
-) -> tuple[torch.Tensor, dict[str, float]]:
-    """The DDP model's loss on this rank's slice of the global batch, and the info dict
-    averaged over the ranks (each loss term then equals the global batch's; the attention
-    accuracy is the mean of the slices')."""
+) -> tuple[torch.Tensor, Mapping[str, float]]:
+    """The DDP model's loss on this rank's slice of the global batch, and the info averaged
+    over the ranks (each loss term then equals the global batch's; the attention accuracy
+    is the mean of the slices'). Two collectives a step besides the gradients': the loss
+    denominators (one, inside the forward) and the info (asynchronous)."""
     with sharded_batch(_sum_over_ranks):
         loss, info = model(local_batch(batch, ranks))
-    keys = sorted(info)
-    values = torch.tensor([info[k] for k in keys], dtype=torch.float64)
-    dist.all_reduce(values)
-    return loss, {k: float(v) / ranks.world for k, v in zip(keys, values, strict=True)}
+    return loss, RankMeans(info, ranks.world)
 
 
 def any_rank(flag: bool) -> bool:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -237,7 +237,7 @@ class Trainer:
             total=cfg.steps, initial=self.step, desc="train", unit="step", disable=not self.progress
         )
         self.policy.train()
-        info: dict[str, float] = {}
+        info: Mapping[str, float] = {}
         stop = cfg.steps if until is None else min(until, cfg.steps)
         while self.step < stop:
             for g in self.opt.param_groups:
@@ -282,9 +282,9 @@ class Trainer:
         if self.is_main and not (self.out / "best.safetensors").is_file():
             self.save("best")
         D.barrier()  # the others wait until rank 0 has written
-        return info
+        return dict(info)
 
-    def _loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+    def _loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, Mapping[str, float]]:
         """The step's loss: the whole batch here, or this rank's slice of it under DDP."""
         if self.ranks is None:
             return self._model(batch)

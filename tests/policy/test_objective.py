@@ -220,19 +220,25 @@ def test_sharded_means_divide_by_the_count_over_ranks_per_rank(factor: float, ra
     (except the attention's zero with no label) is the local one x ranks / factor."""
     out, t = _batch(5, [5, 3, 4], [0, 2, 1])
     _, plain = objective(out, t, WEIGHTS, decode, 3)
-    calls: list[float] = []
+    calls: list[list[float]] = []
 
-    def reduce(count: torch.Tensor) -> tuple[torch.Tensor, int]:
-        calls.append(float(count))
-        return count * factor, ranks
+    def reduce(counts: torch.Tensor) -> tuple[torch.Tensor, int]:
+        calls.append(counts.tolist())
+        return counts * factor, ranks
 
     with sharded_batch(reduce):
         _, sharded = objective(out, t, WEIGHTS, decode, 3)
     scale = ranks / factor
     for k in ("attention", "trajectory", "phase", "weights", "delta", "next_step", "loss"):
         assert sharded[k] == pytest.approx(plain[k] * scale, rel=1e-5), k
-    # one count per mean: next step, whole trajectory, attention, phase, weights, delta
-    assert len(calls) == 6 and all(c > 0 for c in calls)
+    # one collective for all six means, in objective's order: next step (9 pairs x D),
+    # whole trajectory (12 steps x 3 points x D), attention (3 labelled), phase (12 steps),
+    # weights (9 pairs x D * BASIS), delta (3 sequences)
+    pairs, steps = (5 - 1) + (3 - 1) + (4 - 1), 5 + 3 + 4
+    assert calls == [[pairs * D, steps * 3 * D, 3, steps, pairs * D * BASIS, 3]]
+    with sharded_batch(reduce):  # a second objective in the block: a second collective
+        objective(out, t, WEIGHTS, decode, 3)
+    assert len(calls) == 2 and calls[1] == calls[0]
 
 
 def test_a_sharded_count_below_one_is_floored_at_one() -> None:

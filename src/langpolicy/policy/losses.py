@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 import torch.nn.functional as F
@@ -22,8 +22,21 @@ from langpolicy.errors import InvalidInputError
 from langpolicy.policy.outputs import Decode, PolicyOutputs
 
 Reduce = Callable[[torch.Tensor], tuple[torch.Tensor, int]]
-"""count (a scalar) -> (its sum over every rank, the number of ranks)."""
-_SHARDS: contextvars.ContextVar[Reduce | None] = contextvars.ContextVar("shards", default=None)
+"""counts (K,) -> (their sums over every rank (K,), the number of ranks)."""
+
+
+@dataclass
+class _Shard:
+    """The sharded means' divisors for one objective(): first `counts` gathers each mean's
+    local count in call order; after the one reduce, `divisors` gives them out in that order."""
+
+    reduce: Reduce
+    counts: list[torch.Tensor] = field(default_factory=list)
+    floors: list[float] = field(default_factory=list)
+    divisors: Iterator[torch.Tensor] | None = None
+
+
+_SHARDS: contextvars.ContextVar[_Shard | None] = contextvars.ContextVar("shards", default=None)
 
 
 @contextlib.contextmanager
@@ -31,9 +44,11 @@ def sharded_batch(reduce: Reduce) -> Iterator[None]:
     """Inside the block this process holds one shard of the batch (data-parallel training):
     every mean below divides its local sum by (the count summed over ranks) / ranks, so that
     the ranks' gradients, averaged (DDP), are those of the whole batch's loss, however the
-    masks and padding fall between shards. Every rank calls the same losses in the same
-    order, so `reduce` (a collective) runs the same number of times on each."""
-    token = _SHARDS.set(reduce)
+    masks and padding fall between shards. objective() learns every mean's count in a
+    first pass without gradients and sums them over the ranks in one call of `reduce` (a
+    collective; every rank calls it once per objective), because each collective is a point
+    where the ranks wait for each other."""
+    token = _SHARDS.set(_Shard(reduce))
     try:
         yield
     finally:
@@ -41,12 +56,37 @@ def sharded_batch(reduce: Reduce) -> Iterator[None]:
 
 
 def _denominator(count: torch.Tensor, floor: float) -> torch.Tensor | None:
-    """The sharded mean's divisor for a local `count`, or None outside sharded_batch()."""
-    reduce = _SHARDS.get()
-    if reduce is None:
+    """The sharded mean's divisor for a local `count`, or None outside sharded_batch(). In
+    the counting pass it records the count and divides by the local one."""
+    shard = _SHARDS.get()
+    if shard is None:
         return None
-    total, ranks = reduce(count.detach())
-    return total.clamp(min=floor) / ranks
+    if shard.divisors is None:
+        shard.counts.append(count.detach().reshape(()))
+        shard.floors.append(floor)
+        return count.detach().clamp(min=floor)
+    return next(shard.divisors)
+
+
+def _sharded(
+    run: Callable[[], tuple[torch.Tensor, dict[str, float]]],
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """run() (an objective) with the divisors of sharded_batch(): counts, one reduce, the
+    pass that counts."""
+    shard = _SHARDS.get()
+    if shard is None or shard.divisors is not None:
+        return run()
+    with torch.no_grad():
+        run()
+    if not shard.counts:
+        return run()
+    totals, ranks = shard.reduce(torch.stack(shard.counts))
+    floors = torch.tensor(shard.floors, dtype=totals.dtype)
+    shard.divisors = iter(torch.maximum(totals, floors) / ranks)
+    try:
+        return run()
+    finally:
+        shard.counts, shard.floors, shard.divisors = [], [], None
 
 
 @dataclass(frozen=True)
@@ -192,7 +232,18 @@ def objective(
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """The weighted sum L and every term by name ("loss", "attention", "trajectory",
     "next_step", "phase", ["weights",] ["delta",] "attention_accuracy"). `trajectory`
-    with `points` > 0 adds the whole-trajectory term to L_t."""
+    with `points` > 0 adds the whole-trajectory term to L_t. Inside sharded_batch() the
+    means divide by the counts summed over the ranks (one collective)."""
+    return _sharded(lambda: _objective(out, t, weights, trajectory, points))
+
+
+def _objective(
+    out: PolicyOutputs,
+    t: Targets,
+    weights: LossWeights,
+    trajectory: Decode | None,
+    points: int,
+) -> tuple[torch.Tensor, dict[str, float]]:
     c, p = out.control, _pairs(out, t)
     # L_t = MSE(r_{t+1}, r*_{t+1}) (+ MSE(R, R*) over the whole trajectory)
     l_next = masked_mse(c.next[:, p.now], p.y_next, p.weight)
