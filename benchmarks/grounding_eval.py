@@ -12,7 +12,10 @@ the grounder:
 - spatial: "pick up the cup on the far left" / "pour some into the central bowl" (the
   position words of `lang.slots.POSITION_WORDS`, held out unless `--training-words`) where
   two or more seen objects of the kind stand apart; right when grounded "ok" to the seen
-  object standing there (left to right in the image).
+  object standing there (left to right in the image);
+- negated: "pick up the cup that is not red" (`lang.slots.NEGATION`, its held-out phrasing
+  "except" unless `--training-words`) where excluding one value leaves one seen object of
+  the kind; right when grounded "ok" to it.
 `ground_ms` times the detector's inference on the image + parsing + matching per
 sentence, on one thread (the render, and the simulator's truth that names the ids, are
 not timed).
@@ -36,7 +39,7 @@ from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, generated_descriptions
 from langpolicy.grounding.parser import load_grounder
 from langpolicy.grounding.resolve import ground, seen_from_slots
 from langpolicy.lang.describe import describe_ambiguous, describe_no_match
-from langpolicy.lang.slots import POSITION_WORDS
+from langpolicy.lang.slots import NEGATION, POSITION_WORDS
 from langpolicy.provenance import cpu_model, stamped
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene
@@ -82,6 +85,32 @@ def _spatial_cases(slots: Any, heldout: bool, rng: np.random.Generator) -> list[
     return cases
 
 
+def _negated_cases(slots: Any, heldout: bool, rng: np.random.Generator) -> list[dict[str, Any]]:
+    """ "pick up the cup that is not red" where excluding one value of one feature leaves
+    exactly one seen object of the kind (the phrasings of `lang.slots.NEGATION`, its
+    held-out one unless `--training-words`)."""
+    seen = seen_from_slots(slots.ids, slots.features, slots.mask)
+    cases = []
+    for subtask, kind in (("pick", "cup"), ("pour", "bowl")):
+        mine = [o for o in seen if o.cls.kind == kind]
+        if any(o.id.startswith("unmatched") for o in mine):
+            continue
+        options = []
+        for f in ("color", "size", "shape"):
+            for v in sorted({str(o.cls.features()[f]) for o in mine} - {"None"}):
+                left = [o for o in mine if o.cls.features()[f] != v]
+                if len(left) == 1:
+                    options.append((v, left[0].id))
+        if not options:
+            continue
+        v, target = options[int(rng.integers(len(options)))]
+        patterns = NEGATION.heldout_words if heldout else NEGATION.words
+        phrase = patterns[int(rng.integers(len(patterns)))].format(noun=kind, word=v)
+        text = f"pick up {phrase}" if subtask == "pick" else f"pour some into {phrase}"
+        cases.append({"case": "negated", "subtask": subtask, "text": text, "expect": target})
+    return cases
+
+
 def run(
     scenes: int, perception_name: str, heldout: bool, grounder_path: str | None, start: int
 ) -> dict:
@@ -99,7 +128,8 @@ def run(
         slots = perception.candidates(env, image, "")
         detector = getattr(perception, "detector", None)
         spatial = _spatial_cases(slots, heldout, np.random.default_rng([seed, 78]))
-        for case in [*_cases(scene, heldout), *spatial]:
+        negated = _negated_cases(slots, heldout, np.random.default_rng([seed, 79]))
+        for case in [*_cases(scene, heldout), *spatial, *negated]:
             t0 = time.perf_counter()
             if detector is not None:
                 detector.detect(image)
@@ -126,7 +156,7 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
     out: dict[str, Any] = {
         "n": {
             c: sum(r["case"] == c for r in rows)
-            for c in ("valid", "no_match", "ambiguous", "spatial")
+            for c in ("valid", "no_match", "ambiguous", "spatial", "negated")
         },
         "no_match_detected": _detected(rows, "no_match"),
         "ambiguous_detected": _detected(rows, "ambiguous"),
@@ -140,6 +170,10 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
     out["spatial_right"] = _share(
         [r["status"] == "ok" and r["target"] == r["expect"] for r in spatial]
     )
+    negated = [r for r in rows if r["case"] == "negated"]
+    out["negated_right"] = _share(
+        [r["status"] == "ok" and r["target"] == r["expect"] for r in negated]
+    )
     for sub in ("pick", "pour"):
         for case in ("no_match", "ambiguous"):
             flags = [r["status"] == case for r in rows if r["case"] == case and r["subtask"] == sub]
@@ -151,7 +185,7 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
 
 
 def _right(r: dict[str, Any]) -> bool:
-    if r["case"] in ("valid", "spatial"):
+    if r["case"] in ("valid", "spatial", "negated"):
         return r["status"] == "ok" and r["target"] == r["expect"]
     return r["status"] == r["case"]
 
@@ -174,11 +208,13 @@ def main() -> None:
     result["config"] = {**vars(args), "cpu": cpu_model(), "torch_threads": 1,
                         "wall_s": round(time.perf_counter() - t0, 1)}  # fmt: skip
     keys = ("no_match_detected", "ambiguous_detected", "false_refusal", "valid_right",
-            "quantity_right", "spatial_right", "ground_ms")  # fmt: skip
-    print(f"{'split':<10}{'n valid':>8}{'n no-match':>11}{'n ambig.':>9}{'n spatial':>10}")
+            "quantity_right", "spatial_right", "negated_right", "ground_ms")  # fmt: skip
+    print(f"{'split':<10}{'n valid':>8}{'n no-match':>11}{'n ambig.':>9}{'n spatial':>10}"
+          f"{'n negated':>10}")  # fmt: skip
     n = result["n"]
     print(f"{'held-out' if not args.training_words else 'training':<10}"
-          f"{n['valid']:>8}{n['no_match']:>11}{n['ambiguous']:>9}{n['spatial']:>10}")  # fmt: skip
+          f"{n['valid']:>8}{n['no_match']:>11}{n['ambiguous']:>9}{n['spatial']:>10}"
+          f"{n['negated']:>10}")  # fmt: skip
     for sub in ("pick", "pour"):
         print(f"  {sub}: no-match {result[f'no_match_detected_{sub}']:.3f}, ambiguous "
               f"{result[f'ambiguous_detected_{sub}']:.3f}, false refusal "

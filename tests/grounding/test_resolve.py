@@ -209,7 +209,7 @@ def test_the_json_answer_holds_every_field_rounded_to_four_places() -> None:
         "fits": {"cup-red": 1.0, "cup-blue": 1.0},
         "choices": [{"id": c, "phrase": p} for c, p in g.choices],
         "slots": {"kind": "cup", "color": "none", "size": "none", "shape": "none",
-                  "quantity": "none", "position": "none"},
+                  "quantity": "none", "position": "none", "negated": "none"},
     }  # fmt: skip
     assert g.to_json()["attention"] == {}
     assert g.belief is b and g.ok is False
@@ -321,3 +321,18 @@ def test_an_object_below_the_winner_floor_is_no_rival_for_the_position() -> None
     below = with_position(b, order, {"cup-blue": WINNER_FLOOR - 1e-9, "cup-red": 1.0})
     assert at["cup-red"] == 0.0
     assert below["cup-red"] == 1.0
+
+
+def test_a_pour_that_says_no_amount_pours_everything_and_some_needs_its_floor() -> None:
+    table = seen("cup-red", "bowl-small-round-red")
+
+    def amount(q: dict[str, float] | str) -> str | None:
+        return ground(belief(kind="bowl", quantity=q), "pour", table).quantity
+
+    assert amount("none") == "all"  # "pour it into the red bowl"
+    # an unseen amount word: most of the mass on "none", "some" far above "all"
+    assert amount({"some": 0.3, "all": 0.01, "none": 0.69}) == "some"
+    assert amount({"some": 0.03, "all": 0.0, "none": 0.97}) == "some"  # the floor: 0.03
+    assert amount({"some": 0.0299, "all": 0.0, "none": 0.9701}) == "all"
+    assert amount({"some": 0.4, "all": 0.4, "none": 0.2}) == "all"  # not more than all
+    assert amount({"some": 0.41, "all": 0.4, "none": 0.19}) == "some"

@@ -67,7 +67,12 @@ def _refs() -> list[Reference]:
             "pour some into the small square yellow bowl on the left",
             "pour",
             {"kind": "bowl", "color": "yellow", "size": "small", "shape": "square"}
-            | {"quantity": "some", "position": "left"},
+            | {"quantity": "some", "position": "left", "negated": "none"},
+        ),
+        Reference(
+            "grab the cup that is not blue",
+            "pick",
+            labels | {"kind": "cup", "color": "blue", "negated": "color"},
         ),
     ]
 
@@ -83,9 +88,10 @@ def test_encoding_masks_and_labels_each_sentence_as_alone_whatever_the_chunks() 
     for enc in (whole, chunked):
         assert enc.states.dtype == torch.float16 and enc.mask.dtype == torch.bool
         assert enc.labels.tolist() == [
-            [0, 0, 2, 2, 2, 3],  # cup, red, no size, no shape, no quantity, no position
-            [3, 6, 2, 2, 1, 3],  # no kind, no colour, ..., all, no position
-            [1, 3, 1, 1, 0, 0],  # bowl, yellow, small, square, some, on the left
+            [0, 0, 2, 2, 2, 3, 3],  # cup, red, no size/shape/quantity/position/negation
+            [3, 6, 2, 2, 1, 3, 3],  # no kind, no colour, ..., all, no position, none
+            [1, 3, 1, 1, 0, 0, 3],  # bowl, yellow, small, square, some, on the left, none
+            [0, 2, 2, 2, 2, 3, 0],  # cup, blue, ..., the colour negated
         ]
         for i, ref in enumerate(refs):
             states, mask = minilm_token_states([ref.text], ENCODER_LAYER)
@@ -117,8 +123,10 @@ class _Fixed(nn.Module):
 
 
 def test_accuracy_is_the_share_right_per_slot_and_with_every_slot_right() -> None:
-    labels = [[0, 0, 0, 0, 0, 0], [1, 1, 1, 1, 1, 1], [2, 2, 2, 0, 0, 2], [3, 3, 0, 1, 2, 3]]
-    answers = [[0, 0, 0, 0, 0, 1], [1, 0, 1, 1, 1, 1], [2, 2, 2, 0, 0, 2], [0, 3, 0, 1, 1, 3]]
+    labels = [[0, 0, 0, 0, 0, 0, 0], [1, 1, 1, 1, 1, 1, 1], [2, 2, 2, 0, 0, 2, 2],
+              [3, 3, 0, 1, 2, 3, 3]]  # fmt: skip
+    answers = [[0, 0, 0, 0, 0, 1, 0], [1, 0, 1, 1, 1, 1, 1], [2, 2, 2, 0, 0, 2, 3],
+               [0, 3, 0, 1, 1, 3, 3]]  # fmt: skip
     states = torch.arange(4, dtype=torch.float16)[:, None, None].expand(4, 1, 2).clone()
     data = Encoded(states, torch.ones(4, 1, dtype=torch.bool), torch.tensor(labels))
     net = _Fixed(answers)
@@ -126,7 +134,7 @@ def test_accuracy_is_the_share_right_per_slot_and_with_every_slot_right() -> Non
     acc = accuracy(net, data, batch=3)  # type: ignore[arg-type]
     assert acc == {
         "kind": 0.75, "color": 0.75, "size": 1.0, "shape": 1.0, "quantity": 0.75,
-        "position": 0.75, "all": 0.25,
+        "position": 0.75, "negated": 0.75, "all": 0.0,
     }  # fmt: skip
     assert net.rows == [3, 1] and not net.training  # in batches, in eval mode
 

@@ -3,6 +3,8 @@ held-out word, held-out draws do, and the labels agree with the words in the sen
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -17,7 +19,7 @@ from langpolicy.lang.slots import (
     _with_position,
     sample_reference,
 )
-from langpolicy.lang.vocabulary import COLOR_WORDS, HELDOUT_WORDS
+from langpolicy.lang.vocabulary import COLOR_WORDS, CUP_NOUNS, HELDOUT_WORDS, QUANTITY_WORDS
 
 
 def _has(text: str, phrase: str) -> bool:
@@ -26,11 +28,18 @@ def _has(text: str, phrase: str) -> bool:
 
 def test_labels_are_slot_values_and_pick_sentences_say_no_quantity() -> None:
     rng = np.random.default_rng(0)
-    for i in range(400):
+    no_amount = 0
+    for i in range(800):
         ref = sample_reference(rng, "pick" if i % 2 else "pour")
         for slot, value in ref.labels.items():
             assert value in SLOT_VALUES[slot]
-        assert (ref.labels["quantity"] == "none") == (ref.subtask == "pick")
+        if ref.subtask == "pick":
+            assert ref.labels["quantity"] == "none"
+        elif ref.labels["quantity"] == "none":  # a pour that says no amount
+            no_amount += 1
+            words = [w for q in ("some", "all") for w in QUANTITY_WORDS[q].all_words]
+            assert not any(_has(ref.text, w) for w in words), ref.text
+    assert 10 <= no_amount <= 65  # P_NO_AMOUNT = 0.08 of 400 pours
 
 
 def test_training_references_use_no_heldout_word() -> None:
@@ -58,9 +67,36 @@ def test_a_labelled_colour_is_named_by_one_of_its_words() -> None:
             assert any(_has(ref.text, w) for w in words), (color, ref.text)
         elif color == "other":
             assert any(_has(ref.text, w) for w in OTHER_COLORS.all_words), ref.text
-        else:
-            every = [w for c in COLOR_WORDS.values() for w in c.all_words]
-            assert not any(_has(ref.text, w) for w in every), ref.text
+        else:  # a colour word names, if anything, the cup being poured ("the red mug")
+            every = [w for c in COLOR_WORDS.values() for w in (*c.all_words, *PARSER_WORDS[c.name])]
+            text = _without_held_cup(ref.text.lower()) if ref.subtask == "pour" else ref.text
+            assert not any(_has(text, w) for w in every), ref.text
+
+
+def _without_held_cup(text: str) -> str:
+    """The sentence without "the [one or two words] <cup noun>", the cup being poured."""
+    nouns = "|".join(re.escape(n) for n in sorted(CUP_NOUNS.all_words, key=len, reverse=True))
+    return re.sub(rf"\bthe (?:[a-z]+ ){{0,2}}?(?:{nouns})\b", "", text, count=1)
+
+
+def test_a_pour_sentence_may_name_the_cup_and_its_colour_but_labels_the_bowl() -> None:
+    rng = np.random.default_rng(13)
+    refs = [sample_reference(rng, "pour") for _ in range(1500)]
+    held = [r.text.lower().rstrip(".!") for r in refs]
+    held_refs = [
+        (t, r) for t, r in zip(held, refs, strict=True)
+        if _without_held_cup(t) != t and r.labels["kind"] != "cup"  # not "the cup" as the bowl
+    ]  # fmt: skip
+    assert len(held_refs) >= 100  # the structures that name the cup
+    words = [w for c in COLOR_WORDS.values() for w in (*c.words, *PARSER_WORDS[c.name])]
+    colored = [
+        (t, r) for t, r in held_refs
+        if any(_has(t, w) and not _has(_without_held_cup(t), w) for w in words)
+    ]  # fmt: skip
+    # the cup's own colour in about HELD_CUP_COLOR = 0.5 of them; the colour label is still
+    # the bowl's: "none" when the bowl's colour is not said
+    assert 0.3 * len(held_refs) <= len(colored) <= 0.7 * len(held_refs), len(held_refs)
+    assert sum(r.labels["color"] == "none" for _, r in colored) >= 10
 
 
 def test_validation_words_are_neither_training_nor_heldout_words() -> None:
@@ -120,3 +156,38 @@ def test_a_position_word_goes_before_the_noun_a_position_phrase_after_it() -> No
     assert _with_position("the bowl that is red", "in the middle") == (
         "the bowl that is red in the middle"
     )
+
+
+def test_a_negated_reference_excludes_one_named_feature_and_labels_no_other() -> None:
+    """ "the cup that is not green": negated = color, color = green, size and shape none;
+    held-out and validation phrasings ("except", "apart from") stay in their splits."""
+    rng = np.random.default_rng(14)
+    cues = {"train": (" not ", "n't ", " but the ", " other than "), "heldout": (" except ",),
+            "validation": (" apart from ",)}  # fmt: skip
+    counts = dict.fromkeys(cues, 0)
+    for i in range(1800):
+        split = ("train", "heldout", "validation")[i % 3]
+        ref = sample_reference(rng, ("pick", "pour")[i % 2], heldout=split == "heldout",
+                               validation=split == "validation")  # fmt: skip
+        text = f" {ref.text.lower()} "
+        if split == "train":
+            assert " except " not in text and " apart from " not in text, ref.text
+        f = ref.labels["negated"]
+        if f == "none":
+            continue
+        counts[split] += 1
+        assert ref.labels[f] not in ("none", "other"), ref.text
+        assert all(ref.labels[g] == "none" for g in ("color", "size", "shape") if g != f)
+        assert ref.labels["position"] == "none" and ref.labels["kind"] in ("cup", "bowl")
+        assert any(c in text for c in cues[split]), (split, ref.text)
+    # P_NEGATION = 0.12 of the references that name a tabletop feature of a cup or a bowl
+    assert all(15 <= n <= 90 for n in counts.values()), counts
+
+
+def test_the_only_negations_in_training_sentences_are_labelled_or_of_the_amount() -> None:
+    """ "not" outside a negated reference is the amount's ("not all of it": some)."""
+    rng = np.random.default_rng(15)
+    for i in range(1500):
+        ref = sample_reference(rng, ("pick", "pour")[i % 2])
+        if _has(ref.text, "not") and ref.labels["negated"] == "none":
+            assert _has(ref.text, "not all of it"), ref.text

@@ -36,8 +36,9 @@ from langpolicy.lang.tokenize import check_sentence, tokenize
 from langpolicy.shipped import SHIPPED_GROUNDER
 from langpolicy.weights import load_weights, read_meta, save_weights
 
-GROUNDER_VERSION: Final[int] = 2
-"""2: a position slot ("the cup on the left") and an ensemble of parsers."""
+GROUNDER_VERSION: Final[int] = 3
+"""2: a position slot ("the cup on the left") and an ensemble of parsers. 3: a negation slot
+("the cup that is not green") and pour sentences that name the cup being poured."""
 ENCODER_LAYER: Final[int] = 1
 """Which MiniLM layer the parser reads. Over 600 references made only of held-out words
 (docs/grounding.md), a parser on layer 1 read the quantity right in 0.995 of them, one on

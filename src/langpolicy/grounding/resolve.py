@@ -5,7 +5,9 @@ object is the probability that every slot the sentence fills agrees with it:
 
     fit(o) = P(kind in {kind(o), none}) * prod_f P(f in {f(o), none})   f = color, size, shape
 
-(a feature the object lacks, such as a cup's size, agrees with any tabletop value; a
+(a feature the sentence excludes, "the cup that is not green", agrees with every object
+that lacks the value named: `fit`; a feature the object lacks, such as a cup's size,
+agrees with any tabletop value; a
 colour word the parser never saw agrees with each tabletop colour it looks like,
 `SlotBelief.color_values`). Only
 objects the sub-task can act on compete: cups for a pick, bowls for a pour. An object fits
@@ -42,6 +44,12 @@ WINNER_RATIO: Final[float] = 1 / 3
 object's fit <= WINNER_RATIO times its own. Chosen among four settings (none; 0.25 and 1/2;
 0.2 and 1/3; 0.1 and 1/4) on 200 validation scenes (seeds from 900,000) with held-out words
 (docs/grounding.md)."""
+SOME_FLOOR: Final[float] = 0.03
+"""The least P(quantity = some) read as "some". A quantity phrase the parser never saw ("a
+smidgen") puts much of its mass on "none", as if no amount were said, but keeps "some"
+far above "all"; a pour that truly says no amount leaves "some" near 0. On 600 validation
+references (validation words, grounder version 3): P(some) of the "some" sentences 0.121
+at the 5th percentile, of the no-amount ones 0.006 at the 95th."""
 KIND_OF: Final[dict[str, str]] = {"pick": "cup", "pour": "bowl"}
 """The kind of object each sub-task acts on."""
 STATUSES: Final[tuple[str, ...]] = ("ok", "no_match", "ambiguous")
@@ -126,17 +134,26 @@ def seen_from_slots(ids: Sequence[str], features: np.ndarray, mask: np.ndarray) 
 
 
 def fit(belief: SlotBelief, cls: ObjectClass) -> float:
-    """The probability that every slot of `belief` agrees with an object of class `cls`."""
+    """The probability that every slot of `belief` agrees with an object of class `cls`.
+    A feature the sentence excludes (P(negated = f) = n) agrees when the object does not
+    have the value named:
+
+        agree_f(o) = (1 - n) P(f in {f(o), none}) + n (1 - P(f = f(o)))
+    """
     p = belief.probs
     total = p["kind"][cls.kind] + p["kind"]["none"]
+    negated = p.get("negated", {})
     for f in FEATURES:
         value = cls.features()[f]
         if f == "color" and belief.color_values:  # a colour word read by the survey
-            total *= float(value in belief.color_values)
+            named = float(value in belief.color_values)
+            agree = named
         elif value is None:
-            total *= 1.0 - p[f].get("other", 0.0)
+            named, agree = 0.0, 1.0 - p[f].get("other", 0.0)
         else:
-            total *= p[f][value] + p[f]["none"]
+            named, agree = p[f][value], p[f][value] + p[f]["none"]
+        n = negated.get(f, 0.0)
+        total *= (1.0 - n) * agree + n * (1.0 - named)
     return float(total)
 
 
@@ -209,8 +226,11 @@ def _matches(fits: dict[str, float]) -> tuple[str, ...]:
 
 
 def _quantity(belief: SlotBelief) -> str:
+    """ "some" when the sentence says so more than it says all, with P(some) at least
+    SOME_FLOOR; else "all": a pour that names no amount ("pour it into the red bowl")
+    pours the whole cup."""
     p = belief.probs["quantity"]
-    return "some" if p["some"] > p["all"] else "all"
+    return "some" if p["some"] > p["all"] and p["some"] >= SOME_FLOOR else "all"
 
 
 # --- words for people -------------------------------------------------------------------------
@@ -247,11 +267,13 @@ def _listing(mine: Sequence[Seen], kind: str) -> str:
 
 def _asked(belief: SlotBelief, kind: str) -> str:
     """What the sentence asked for, in words: "purple cup", "small square bowl"."""
-    words = []
+    words, negated = [], belief.value("negated") if "negated" in belief.probs else "none"
     for slot in ("size", "color", "shape"):
         value = belief.value(slot)
         if value == "other" or (slot == "color" and belief.color_word):  # the person's word
-            words.append(belief.words[slot])
+            value = belief.words[slot]
+        if slot == negated:
+            negated = value
         elif value != "none":
             words.append(value)
     noun = belief.value("kind")
@@ -260,7 +282,10 @@ def _asked(belief: SlotBelief, kind: str) -> str:
     elif noun == "none":
         noun = kind
     where = POSITION_PHRASE.get(belief.value("position"))
-    return " ".join([*words, noun, *([where] if where else [])])
+    phrase = " ".join([*words, noun, *([where] if where else [])])
+    if negated not in ("none", "color", "size", "shape"):  # the value the sentence excludes
+        return f"{phrase} that is not {negated}"
+    return phrase
 
 
 def _no_match_message(belief: SlotBelief, subtask: str, mine: Sequence[Seen]) -> str:

@@ -58,12 +58,14 @@ SLOT_VALUES: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
         "shape": ("round", "square", "none"),
         "quantity": ("some", "all", "none"),
         "position": ("left", "right", "middle", "none"),
+        "negated": ("color", "size", "shape", "none"),
     }
 )
 """Slot -> its values; "none": the sentence does not say; "other": it names a value that no
 object of the tabletop has. "position" is relative: the leftmost, rightmost or an inner
 one of the objects the rest of the sentence fits, left and right as the camera sees them
-(`grounding.resolve`)."""
+(`grounding.resolve`). "negated" names the feature the sentence excludes ("the cup that is
+not green": color; its color slot then holds the value named, green)."""
 SLOTS: Final[tuple[str, ...]] = tuple(SLOT_VALUES)
 
 # --- words only the parser's corpus uses ----------------------------------------------------
@@ -191,6 +193,32 @@ POSITION_VALIDATION: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
     {"left": ("at the left end",), "right": ("at the right end",), "middle": ("in between",)}
 )
 
+NEGATION: Final[SynonymClass] = SynonymClass(
+    "negation",
+    (
+        "the {noun} that is not {word}",
+        "the {noun} that isn't {word}",
+        "the {noun} which is not {word}",
+        "the {noun} that's not {word}",
+        "a {noun} that is not {word}",
+        "the {noun}, not the {word} one",
+        "any {noun} but the {word} one",
+        "the {noun} other than the {word} one",
+        "a {noun} other than the {word} one",
+        "the {noun} that is not the {word} one",
+    ),
+    "any {noun} except the {word} one",
+)
+"""How a sentence excludes one feature's value ("the cup that is not green"): phrase
+patterns with the noun and the value's word. Held out: "except"."""
+NEGATION_VALIDATION: Final[tuple[str, ...]] = ("any {noun} apart from the {word} one",)
+P_NEGATION: Final[float] = 0.12
+"""The share of references (of a cup or a bowl, with a tabletop feature named) that exclude
+it instead."""
+HELD_CUP_COLOR: Final[float] = 0.5
+"""In a pour sentence that names the cup being poured ("from the red mug"), the share that
+gives its colour too: the colour slot is still the bowl's."""
+
 EXTRA_PICK: Final[tuple[Template, ...]] = tuple(
     Template(t)
     for t in (
@@ -219,6 +247,20 @@ EXTRA_POUR_ALL: Final[tuple[Template, ...]] = tuple(
     )
 )
 """Structures whose words say "all" by themselves ("empty the cup")."""
+NO_AMOUNT_POUR: Final[tuple[Template, ...]] = tuple(
+    Template(t)
+    for t in (
+        "{verb} it into {bowl_phrase}",
+        "{verb} the {cup_noun} into {bowl_phrase}",
+        "now {verb} it in {bowl_phrase}",
+        "{verb} into {bowl_phrase}",
+        "tilt the {cup_noun} over {bowl_phrase}",
+    )
+)
+"""Pours that say no amount ("pour it into the red bowl"): quantity "none", which the
+grounder reads as the whole cup (`grounding.resolve`)."""
+P_NO_AMOUNT: Final[float] = 0.08
+"""The share of pour references that say no amount."""
 EXTRA_POUR: Final[tuple[Template, ...]] = tuple(
     Template(t, ("some", "all"))
     for t in (
@@ -228,8 +270,15 @@ EXTRA_POUR: Final[tuple[Template, ...]] = tuple(
         "now {verb} {quantity} in {bowl_phrase} please",
         "i want {quantity} in {bowl_phrase}",
         "{verb} {quantity} into {bowl_phrase} right now",
+        "tip the {cup_noun} and {verb} {quantity} into {bowl_phrase}",
+        "take the {cup_noun} and {verb} {quantity} into {bowl_phrase}",
+        "tilt the {cup_noun} over {bowl_phrase} and {verb} {quantity}",
+        "{verb} {quantity} out of the {cup_noun} into {bowl_phrase}",
     )
 )
+"""The last four name the cup being poured, as some of the generator's structures do (and,
+half the time, its colour: `HELD_CUP_COLOR`), before or after the bowl: the slots are still
+the bowl's."""
 
 
 @dataclass(frozen=True)
@@ -305,7 +354,7 @@ def sample_reference(
         if rng.random() < p_feature:
             labels[feature] = _draw(rng, SLOT_VALUES[feature][:-1])
     if subtask == "pour":
-        labels["quantity"] = _draw(rng, ("some", "all"))
+        labels["quantity"] = "none" if rng.random() < P_NO_AMOUNT else _draw(rng, ("some", "all"))
     else:
         labels["quantity"] = "none"
     feats = {
@@ -317,8 +366,16 @@ def sample_reference(
     pronoun = kind == "none" and not feats and rng.random() < 0.5
     pattern: PhrasePattern = "adjective" if not feats or rng.random() < 0.7 else "relative"
     phrase = "it" if pronoun else noun_phrase(pattern, noun, **feats)
-    labels["position"] = "none"
-    if not pronoun and rng.random() < P_POSITION:
+    labels["position"], labels["negated"] = "none", "none"
+    negatable = tuple(f for f in feats if labels[f] != "other")
+    if kind in ("cup", "bowl") and negatable and rng.random() < P_NEGATION:
+        labels["negated"] = _draw(rng, negatable)
+        for f in ("color", "size", "shape"):
+            if f != labels["negated"]:
+                labels[f] = "none"
+        pattern_text = _draw(rng, _negation_patterns(split))
+        phrase = pattern_text.format(noun=noun, word=feats[labels["negated"]])
+    elif not pronoun and rng.random() < P_POSITION:
         labels["position"] = _draw(rng, SLOT_VALUES["position"][:-1])
         phrase = _with_position(phrase, _draw(rng, _position_words(labels["position"], split)))
     if subtask == "pick":
@@ -328,11 +385,15 @@ def sample_reference(
     else:
         q = labels["quantity"]
         extra = (*EXTRA_POUR, *EXTRA_POUR_ALL) if q == "all" else EXTRA_POUR
-        template = _draw_template(rng, (*pour_templates(q), *extra))
+        some_or_all = q if q != "none" else "all"  # an unused filler for a no-amount pour
+        templates = NO_AMOUNT_POUR if q == "none" else (*pour_templates(q), *extra)
+        template = _draw_template(rng, templates)
         fills = {
             "verb": _draw(rng, _words(POUR_VERBS, PARSER_WORDS["pour verb"], split)),
-            "quantity": _draw(rng, _words(QUANTITY_WORDS[q], PARSER_WORDS[q], split)),
-            "cup_noun": _draw(rng, _words(CUP_NOUNS, (), split)),
+            "quantity": _draw(
+                rng, _words(QUANTITY_WORDS[some_or_all], PARSER_WORDS[some_or_all], split)
+            ),
+            "cup_noun": _held_cup(rng, split),
             "bowl_phrase": phrase,
         }
     text = template.render(fills)
@@ -341,6 +402,21 @@ def sample_reference(
 
 P_POSITION: Final[float] = 0.2
 """The share of references that say where their object stands."""
+
+
+def _negation_patterns(split: Split) -> tuple[str, ...]:
+    if split == "validation":
+        return NEGATION_VALIDATION
+    return _words(NEGATION, (), split)
+
+
+def _held_cup(rng: np.random.Generator, split: Split) -> str:
+    """The cup a pour sentence names ("mug", "red mug"): its colour is never the slot's."""
+    noun = _draw(rng, _words(CUP_NOUNS, (), split))
+    if rng.random() >= HELD_CUP_COLOR:
+        return noun
+    color = _draw(rng, CUP_COLORS)
+    return f"{_draw(rng, _words(COLOR_WORDS[color], PARSER_WORDS[color], 'train'))} {noun}"
 
 
 def _position_words(value: str, split: Split) -> tuple[str, ...]:

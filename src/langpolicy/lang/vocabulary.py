@@ -31,9 +31,7 @@ class SynonymClass:
             raise ValueError(f"synonym class {self.name!r} has no training words")
         for word in self.heldout_words:
             if word in self.words:
-                raise ValueError(
-                    f"held-out word {word!r} of {self.name!r} is also a training word"
-                )
+                raise ValueError(f"held-out word {word!r} of {self.name!r} is also a training word")
 
     @property
     def heldout_words(self) -> tuple[str, ...]:
