@@ -71,3 +71,16 @@ def test_a_negated_colour_word_read_by_the_survey_excludes_every_colour_it_names
     assert fit(salmon, object_class("bowl-small-round-green")) == pytest.approx(1.0)
     g = ground(salmon, "pour", seen("bowl-small-round-red"))
     assert g.message.startswith("I see no bowl that is not salmon.")
+
+
+def test_a_negation_with_no_value_read_asks_for_the_rest_and_excludes_nothing() -> None:
+    """The negated slot says "color" but the colour slot read none: nothing is excluded, and
+    the message names no excluded value; a size said beside it still shows."""
+    b = belief("grab the cup that is not", kind="cup", negated="color")
+    assert fit(b, object_class("cup-green")) == pytest.approx(1.0)
+    bowl = belief(kind="bowl", size="small", shape="square", negated="color")
+    g = ground(bowl, "pour", seen("cup-red", "bowl-large-round-blue"))
+    assert g.message.startswith("I see no small square bowl. On the table:")
+    said = belief(kind="bowl", size="large", color="blue", negated="color")
+    g = ground(said, "pour", seen("cup-red", "bowl-large-round-blue"))
+    assert g.message.startswith("I see no large bowl that is not blue. On the table:")

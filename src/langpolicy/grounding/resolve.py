@@ -142,7 +142,7 @@ def fit(belief: SlotBelief, cls: ObjectClass) -> float:
     """
     p = belief.probs
     total = p["kind"][cls.kind] + p["kind"]["none"]
-    negated = p.get("negated", {})
+    negated = p["negated"]
     for f in FEATURES:
         value = cls.features()[f]
         if f == "color" and belief.color_values:  # a colour word read by the survey
@@ -152,7 +152,7 @@ def fit(belief: SlotBelief, cls: ObjectClass) -> float:
             named, agree = 0.0, 1.0 - p[f].get("other", 0.0)
         else:
             named, agree = p[f][value], p[f][value] + p[f]["none"]
-        n = negated.get(f, 0.0)
+        n = negated[f]
         total *= (1.0 - n) * agree + n * (1.0 - named)
     return float(total)
 
@@ -267,13 +267,14 @@ def _listing(mine: Sequence[Seen], kind: str) -> str:
 
 def _asked(belief: SlotBelief, kind: str) -> str:
     """What the sentence asked for, in words: "purple cup", "small square bowl"."""
-    words, negated = [], belief.value("negated") if "negated" in belief.probs else "none"
+    words: list[str] = []
+    excluded, negated = "none", belief.value("negated")
     for slot in ("size", "color", "shape"):
         value = belief.value(slot)
         if value == "other" or (slot == "color" and belief.color_word):  # the person's word
             value = belief.words[slot]
         if slot == negated:
-            negated = value
+            excluded = value
         elif value != "none":
             words.append(value)
     noun = belief.value("kind")
@@ -283,9 +284,7 @@ def _asked(belief: SlotBelief, kind: str) -> str:
         noun = kind
     where = POSITION_PHRASE.get(belief.value("position"))
     phrase = " ".join([*words, noun, *([where] if where else [])])
-    if negated not in ("none", "color", "size", "shape"):  # the value the sentence excludes
-        return f"{phrase} that is not {negated}"
-    return phrase
+    return phrase if excluded == "none" else f"{phrase} that is not {excluded}"
 
 
 def _no_match_message(belief: SlotBelief, subtask: str, mine: Sequence[Seen]) -> str:
