@@ -39,7 +39,7 @@ from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, generated_descriptions
 from langpolicy.grounding.parser import load_grounder
 from langpolicy.grounding.resolve import ground, seen_from_slots
 from langpolicy.lang.describe import describe_ambiguous, describe_no_match
-from langpolicy.lang.slots import NEGATION, POSITION_WORDS
+from langpolicy.lang.slot_words import NEGATION, POSITION_WORDS
 from langpolicy.provenance import cpu_model, stamped
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene

@@ -28,7 +28,7 @@ from typing import Final
 import numpy as np
 
 from langpolicy.lang.encoders import minilm_word_vectors
-from langpolicy.lang.slots import PARSER_WORDS
+from langpolicy.lang.slot_words import PARSER_WORDS
 from langpolicy.lang.vocabulary import SHAPE_WORDS, SIZE_WORDS
 
 LEXICON_LAYER: Final[int] = 1
