@@ -99,7 +99,8 @@ def wrap(policy: torch.nn.Module, device: torch.device) -> torch.nn.Module:
 
 class RankMeans(Mapping[str, float]):
     """The info dict averaged over the ranks, its all-reduce started asynchronously: it runs
-    behind the backward (gloo takes collectives in order) and is waited for on first read."""
+    behind the backward (every rank starts it at the same point of its sequence of
+    collectives, as gloo requires) and is waited for on first read."""
 
     def __init__(self, info: dict[str, float], world: int) -> None:
         self._keys = sorted(info)
