@@ -2,9 +2,10 @@
 
 A user's sentence constrains the object it refers to by up to six slots (kind, color,
 size, shape, where it stands among the others: position, and which feature it excludes:
-negated) and, for a pour, says how much (quantity, "none" when it says no amount). Every slot has the values the
-tabletop can show, plus "none" (the sentence does not say) and, for color and kind,
-"other" (it names something the tabletop never holds: a purple cup, a spoon). Matching
+negated) and, for a pour, says how much (quantity, "none" when it says no amount). Every
+slot has the values the tabletop can show, plus "none" (the sentence does not say) and,
+for color and kind, "other" (it names something the tabletop never holds: a purple cup,
+a spoon). Matching
 the slots against the objects on the table is exact logic (`langpolicy.grounding`); only
 reading them from free words is learned, from the corpus `sample_reference` draws.
 
@@ -252,7 +253,9 @@ def sample_reference(
     else:
         q = labels["quantity"]
         extra = (*EXTRA_POUR, *EXTRA_POUR_ALL) if q == "all" else EXTRA_POUR
-        some_or_all = q if q != "none" else "all"  # an unused filler for a no-amount pour
+        # a no-amount pour still draws a quantity filler its template does not use, so that
+        # every later draw of the corpus is the same whatever the template
+        some_or_all = q if q != "none" else "all"
         templates = NO_AMOUNT_POUR if q == "none" else (*pour_templates(q), *extra)
         template = _draw_template(rng, templates)
         fills = {

@@ -71,15 +71,14 @@ def _denominator(count: torch.Tensor, floor: float) -> torch.Tensor | None:
 def _sharded(
     run: Callable[[], tuple[torch.Tensor, dict[str, float]]],
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """run() (an objective) with the divisors of sharded_batch(): counts, one reduce, the
-    pass that counts."""
+    """run() (an objective) inside sharded_batch(): a first pass without gradients gathers
+    every mean's local count, one reduce sums them over the ranks, and the second pass
+    divides by them (every objective has means, so there is always a count)."""
     shard = _SHARDS.get()
     if shard is None or shard.divisors is not None:
         return run()
     with torch.no_grad():
         run()
-    if not shard.counts:
-        return run()
     totals, ranks = shard.reduce(torch.stack(shard.counts))
     floors = torch.tensor(shard.floors, dtype=totals.dtype)
     shard.divisors = iter(torch.maximum(totals, floors) / ranks)
