@@ -294,3 +294,66 @@ def test_loading_the_shipped_models_leaves_the_global_rng_alone() -> None:
     _LOADED.clear()  # built from the file, not taken from the cache
     load_policy(), load_detector(), load_grounder()
     assert torch.equal(torch.random.get_rng_state(), before)
+
+
+# --- fine-tuning (TrainConfig.init) ------------------------------------------------------
+
+
+def _trained(path: Path, seed: int) -> Path:
+    Trainer(tiny(5, seed=seed), samples(6, seed=seed), None, path, log=lambda _: None).run()
+    return path / "last.safetensors"
+
+
+def _louder(data: list[dict]) -> list[dict]:
+    """The same samples with states twice as large: a refitted normalizer would differ."""
+    return [{**s, "states": 2.0 * s["states"], "sentence": "grab the red cup"} for s in data]
+
+
+def test_fine_tuning_starts_from_the_init_and_keeps_its_model(tmp_path: Path) -> None:
+    from langpolicy.policy.checkpoint import load_policy
+
+    src = _trained(tmp_path / "a", seed=0)
+    before = load_policy(src)
+    cfg = TrainConfig(steps=3, batch_size=4, eval_every=5, checkpoint_every=5, init=str(src))
+    tuned = Trainer(cfg, _louder(samples(8, seed=3)), None, tmp_path / "b", log=lambda _: None)
+    assert _same_weights(tuned.policy, before)  # normalizer included: it is not refitted
+    assert tuned.cfg.policy == before.config  # the init's model, not the default config
+    assert tuned.policy.bank.sentences == (*before.bank.sentences, "grab the red cup")
+    tuned.run()
+    assert not _same_weights(tuned.policy, before)
+    assert load_policy(tmp_path / "b" / "last.safetensors").config == before.config
+    louder = _louder(samples(8, seed=3))
+    scratch = Trainer(tiny(3), louder, None, tmp_path / "c", log=lambda _: None)
+    assert not _same_weights(scratch.policy, before)  # without init: cfg.seed's weights
+
+
+def test_fine_tuning_takes_one_member_of_an_ensemble_by_its_index(tmp_path: Path) -> None:
+    from langpolicy.policy.checkpoint import ensemble_policies, load_policy
+
+    one, two = _trained(tmp_path / "a", seed=0), _trained(tmp_path / "b", seed=1)
+    both = tmp_path / "e.safetensors"
+    ensemble_policies([one, two], both)
+
+    def init(spec: str) -> Trainer:
+        cfg = TrainConfig(steps=1, batch_size=4, init=spec)
+        return Trainer(cfg, samples(4), None, tmp_path / "t", log=lambda _: None)
+
+    assert _same_weights(init(f"{both}#1").policy, load_policy(two))
+    assert _same_weights(init(f"{both}#0").policy, load_policy(one))
+    with pytest.raises(ValueError, match=r"ensemble of 2 policies; name one as .*#K, K in 0\.\.1"):
+        init(str(both))
+    with pytest.raises(ValueError, match=r"has members 0\.\.1, not #2"):
+        init(f"{both}#2")
+    with pytest.raises(ValueError, match="is one policy, not an ensemble; drop '#0'"):
+        init(f"{one}#0")
+
+
+def test_fine_tuning_refuses_model_settings_other_than_the_inits(tmp_path: Path) -> None:
+    src = _trained(tmp_path / "a", seed=0)
+    same = tiny(1, init=str(src))  # the recipe's own policy.* settings: accepted
+    assert Trainer(same, samples(4), None, tmp_path / "s", log=lambda _: None).step == 0
+    other = TrainConfig(
+        steps=1, init=str(src), policy=PolicyConfig(encoder="trainable", trajectory_points=6)
+    )
+    with pytest.raises(ValueError, match=r"policy\.trajectory_points=4; the settings given say 6"):
+        Trainer(other, samples(4), None, tmp_path / "o", log=lambda _: None)

@@ -6,6 +6,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -18,11 +19,15 @@ from langpolicy.device import resolve_device
 from langpolicy.errors import InvalidInputError
 from langpolicy.policy import batch as K
 from langpolicy.policy.augment import StateNoise, perturb_states, word_offsets
+from langpolicy.policy.base import PolicyModule
 from langpolicy.policy.checkpoint import (
+    RUNTIME_SETTINGS,
+    load_member,
     load_training_checkpoint,
     save_policy,
     save_training_checkpoint,
 )
+from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import sample_loss_steps
 from langpolicy.policy.variants import build_policy
@@ -99,23 +104,26 @@ class Trainer:
         samples = [train[i] for i in range(len(train))]  # type: ignore[arg-type]
         if not samples:
             raise InvalidInputError("the training set is empty")
-        # the initial weights come from cfg.seed alone; the caller's global torch RNG is
-        # left as it was (every later draw of training uses self._gen)
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(cfg.seed)
-            words = WordTable.build(
-                cfg.policy.encoder,
-                training_vocabulary([s["sentence"] for s in samples]),
-                glove_path,
-            )
-            self.policy = build_policy(cfg.policy, words)  # cfg.policy.variant picks the model
-        self.policy.set_sentence_bank([s["sentence"] for s in samples])  # saved with it
+        sentences = [s["sentence"] for s in samples]
+        if cfg.init:  # fine-tuning: the model, its words and normalizer are the init's
+            self.policy, self.cfg = initial_policy(cfg, training_vocabulary(sentences))
+            self.policy.set_sentence_bank([*self.policy.bank.sentences, *sentences])
+        else:
+            # the initial weights come from cfg.seed alone; the caller's global torch RNG is
+            # left as it was (every later draw of training uses self._gen)
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(cfg.seed)
+                vocab = training_vocabulary(sentences)
+                words = WordTable.build(cfg.policy.encoder, vocab, glove_path)
+                self.policy = build_policy(cfg.policy, words)  # cfg.policy.variant picks it
+            self.policy.set_sentence_bank(sentences)  # saved with it
+            self.policy.normalizer.fit(np.concatenate([np.asarray(s["states"]) for s in samples]))
+        cfg = self.cfg
         if cfg.word_noise > 0 and not self.policy.reads_word_noise:
             raise InvalidInputError(
                 f"word_noise={cfg.word_noise}: variant {cfg.policy.variant!r} does not read word "
                 "vectors through the semantic model; set word_noise=0"
             )
-        self.policy.normalizer.fit(np.concatenate([np.asarray(s["states"]) for s in samples]))
         self.policy.to(self.device)
         self._model = self.policy if self.ranks is None else D.wrap(self.policy, self.device)
         self._samples = samples
@@ -293,6 +301,26 @@ class Trainer:
     def _over_budget(self, start: float) -> bool:
         over = time.perf_counter() - start > 60 * self.cfg.budget_minutes
         return over if self.ranks is None else D.any_rank(over)  # one decision for all ranks
+
+
+def initial_policy(cfg: TrainConfig, vocabulary: Sequence[str]) -> tuple[PolicyModule, TrainConfig]:
+    """The trained policy that `cfg.init` names, ready to train on, and `cfg` with its model
+    config (run-time settings included). policy.* settings that the command gives must be
+    the init's, since the weights are of that model."""
+    policy = load_member(cfg.init)
+    if cfg.policy != PolicyConfig():
+        given, have = cfg.policy.to_dict(), policy.config.to_dict()
+        differ = sorted(k for k in given if k not in RUNTIME_SETTINGS and given[k] != have[k])
+        if differ:
+            raise InvalidInputError(
+                f"init={cfg.init} is a model with "
+                + ", ".join(f"policy.{k}={have[k]!r}" for k in differ)
+                + f"; the settings given say {', '.join(f'{given[k]!r}' for k in differ)} "
+                "(leave policy.* out when fine-tuning, or give the init's)"
+            )
+    policy.words.extend(vocabulary)  # MiniLM only; other encoders mask words they lack
+    policy.train()
+    return policy, replace(cfg, policy=policy.config)
 
 
 def _check_out(out: str | Path) -> None:

@@ -51,6 +51,11 @@ class TrainConfig:
     (and their successors) instead of at all of them (0: all): an unbiased, cheaper
     estimate of the same losses (LanguagePolicy._sampled_step_losses); the GRU still reads
     every step, and validation always uses every step."""
+    init: str = ""
+    """Fine-tune: start from this trained policy's weights instead of cfg.seed's (a policy
+    file, or FILE#k for member k of an ensemble). The model keeps its config, vocabulary
+    (MiniLM adds rows for new training words), normalizer and training sentences (the new
+    ones are added); cfg.seed still orders the data. "": train from scratch."""
     policy: PolicyConfig = field(default_factory=PolicyConfig)
 
     def __post_init__(self) -> None:

@@ -15,9 +15,12 @@ from langpolicy.sim.scene import Scene
 from langpolicy.sim.seeds import stream
 
 STREAM_EXPERT: Final[int] = 3
-SOME_STOP_FRACTION: Final[tuple[float, float]] = (0.08, 0.2)
+SOME_STOP_FRACTION: Final[tuple[float, float]] = (0.04, 0.12)
 """For "some", the expert turns the cup back once this share (drawn per episode) has left;
-what is still in flight lands on top, so the result falls in about 25-65%."""
+what is still in flight lands on top, so the result falls in about 17-54% (median 0.35 on
+40 training scenes). Centred in the "some" window of QDif (0.125-0.70) because a learned
+policy pours more than the expert it imitates: with (0.08, 0.2) the expert's median was
+0.50 and the shipped policy's 0.58, and 16 of its 19 missed "some" pours went past 0.70."""
 ALL_STOP_FRACTION: Final[float] = 0.97
 """For "all", it holds at the peak until this share has left (or the hold runs out)."""
 ALL_MAX_EXTRA_HOLD: Final[int] = 40
