@@ -201,7 +201,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="give the robot a sentence and watch what it does and why")
     p.add_argument("text", help='the pick command, e.g. "pick up the green cup"')
-    p.add_argument("--then", default=None, help="the pour command (default: generated)")
+    p.add_argument(
+        "--then",
+        default=None,
+        help="the pour command (default: the pour clause of TEXT when it says the whole task, "
+        "'pick up the red cup, then pour some into the pink bowl'; else generated)",
+    )
     p.add_argument("--seed", type=seed_arg, required=True, help="scene seed")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--model", default=None, help="policy (default: the shipped one)")

@@ -107,6 +107,18 @@ def test_run_asks_which_of_two_cups_and_reports_against_the_sentence(
     assert summary["pick_text"] == "grab the green mug"
 
 
+def test_run_takes_the_whole_task_in_one_sentence(tiny: Path, tmp_path: Path) -> None:
+    argv = ["run", "grab the green mug, then pour a bit into the big yellow bowl", "--seed",
+            str(SEED), "--out", str(tmp_path), "--model", str(tiny), "--perception", "oracle",
+            "--no-video"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["judged"] == {"cup": "cup-green", "bowl": "bowl-large-square-yellow",
+                                 "quantity": "some"}  # fmt: skip
+    assert summary["pick_text"] == "grab the green mug"
+    assert summary["pour_text"] == "pour a bit into the big yellow bowl"
+
+
 def test_run_with_force_acts_on_a_sentence_it_cannot_ground(tiny: Path, tmp_path: Path) -> None:
     assert _run(tiny, tmp_path, "grab the blue cup", "pour it all into the yellow bowl",
                 "--force") == 0  # fmt: skip

@@ -162,7 +162,9 @@ def test_a_negated_reference_excludes_one_named_feature_and_labels_no_other() ->
     """ "the cup that is not green": negated = color, color = green, size and shape none;
     held-out and validation phrasings ("except", "apart from") stay in their splits."""
     rng = np.random.default_rng(14)
-    cues = {"train": (" not ", "n't ", " but the ", " other than "), "heldout": (" except ",),
+    cues = {"train": (" not ", "n't ", " but the ", " other than ", " besides ", " excluding ",
+                      " aside from ", " rather than ", " instead of ", " anything but ", " non-"),
+            "heldout": (" except ",),
             "validation": (" apart from ",)}  # fmt: skip
     counts = dict.fromkeys(cues, 0)
     for i in range(1800):
@@ -185,9 +187,12 @@ def test_a_negated_reference_excludes_one_named_feature_and_labels_no_other() ->
 
 
 def test_the_only_negations_in_training_sentences_are_labelled_or_of_the_amount() -> None:
-    """ "not" outside a negated reference is the amount's ("not all of it": some)."""
+    """ "not" outside a negated reference is the amount's ("not all of it": some; "all of it,
+    not just some": all)."""
     rng = np.random.default_rng(15)
     for i in range(1500):
         ref = sample_reference(rng, ("pick", "pour")[i % 2])
         if _has(ref.text, "not") and ref.labels["negated"] == "none":
-            assert _has(ref.text, "not all of it"), ref.text
+            amounts = ("not all of it", "not everything", "not the whole thing", "not all,",
+                       "not all", "not just some")  # fmt: skip
+            assert any(_has(ref.text, a) for a in amounts), ref.text

@@ -26,7 +26,8 @@ from langpolicy.evaluate.runner import (
     step_limits,
 )
 from langpolicy.evaluate.sentences import ground_texts, perceive
-from langpolicy.grounding.parser import Grounder
+from langpolicy.grounding.compound import split_task
+from langpolicy.grounding.parser import Grounder, load_grounder
 from langpolicy.grounding.resolve import Grounding, Seen, choice_instruction
 from langpolicy.policy.base import ActOutput, PolicyModule
 from langpolicy.policy.checkpoint import extra_info, load_policy
@@ -157,8 +158,11 @@ def prepare_command(
     status: Callable[[str], None] | None = None,
 ) -> PreparedCommand:
     """Build the seed's scene (in `env` when given) and ground the sentences; `ask` puts a
-    question to a person while one does not resolve. `pour_text` None: the generator's.
-    `status` is told when grounding starts."""
+    question to a person while one does not resolve. With `pour_text` None, a `pick_text`
+    that says the whole task ("pick up the red cup, then pour some into the pink bowl")
+    gives both (`grounding.compound.split_task`), and one that does not takes the
+    generator's pour sentence; "" grounds the pick alone. `status` is told when grounding
+    starts."""
     if not pick_text.strip():
         raise InvalidInputError("the pick sentence is empty; say which cup to pick up")
     scene = sample_scene(seed)
@@ -167,6 +171,13 @@ def prepare_command(
         EnvConfig(max_steps=cfg.max_pick_steps + cfg.max_pour_steps + 100), render_mode=None
     )
     env.reset(options={"scene": scene})
+    if pour_text is None:  # one sentence may say the whole task (grounding.compound)
+        grounder = grounder or load_grounder()
+        split = split_task(pick_text, grounder)
+        if split is not None:
+            pick_text, pour_text = split.pick, split.pour
+            if status is not None:
+                status(f'one sentence, two sub-tasks: "{split.pick}", then "{split.pour}"')
     if pour_text is None:
         pour_text = generated_texts(scene)[1]
     texts = {"pick": pick_text, "pour": pour_text}
