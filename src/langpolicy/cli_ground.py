@@ -21,6 +21,7 @@ EXIT_REFUSED = 3
 def cmd_ground(args: argparse.Namespace) -> int:
     from langpolicy.errors import InvalidInputError
     from langpolicy.evaluate.ground_command import GroundQuery, GroundService, read_queries
+    from langpolicy.grounding.parser import load_grounder
     from langpolicy.policy.checkpoint import load_policy
 
     if (args.tasks is None) == (args.text is None):
@@ -36,7 +37,8 @@ def cmd_ground(args: argparse.Namespace) -> int:
         else [GroundQuery(args.seed, args.subtask, args.text)]
     )
     policy = load_policy(_model(args.model)) if not args.no_attention else None
-    service = GroundService(args.perception, args.detector, policy)
+    grounder = load_grounder(args.grounder) if args.grounder else None
+    service = GroundService(args.perception, args.detector, policy, grounder)
     if args.tasks is None:
         print(json.dumps(service.ground_json(queries[0]), indent=2))
         return 0
@@ -101,6 +103,9 @@ def add_ground_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
     p.add_argument("--out", default=None, metavar="FILE", help="with --tasks (default: stdout)")
     p.add_argument("--model", default=None, help="policy for the attention (default: shipped)")
     p.add_argument("--no-attention", action="store_true", help="do not load the policy")
+    p.add_argument(
+        "--grounder", default=None, metavar="FILE", help="grounder (default: the shipped one)"
+    )
     _perception_args(p)
     p.set_defaults(func=cmd_ground)
 

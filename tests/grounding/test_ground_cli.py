@@ -66,3 +66,17 @@ def test_bad_queries_name_the_line(tmp_path: Path, capsys: pytest.CaptureFixture
     tasks.write_text(json.dumps({"seed": SEED, "subtask": "push", "text": "grab it"}) + "\n")
     assert main(["ground", "--tasks", str(tasks), "--no-attention"]) == 2
     assert "unknown sub-task 'push'" in capsys.readouterr().err
+
+
+def test_another_grounder_file_is_used_and_a_missing_one_is_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from langpolicy.shipped import SHIPPED_GROUNDER
+
+    argv = ["ground", "--seed", str(SEED), "--subtask", "pick", "grab the green mug",
+            "--perception", "oracle", "--no-attention"]  # fmt: skip
+    assert main([*argv, "--grounder", str(SHIPPED_GROUNDER)]) == 0
+    assert json.loads(capsys.readouterr().out)["target"] == "cup-green"
+    missing = tmp_path / "nope.safetensors"
+    assert main([*argv, "--grounder", str(missing)]) == 2
+    assert str(missing) in capsys.readouterr().err
