@@ -187,12 +187,12 @@ def test_a_negated_reference_excludes_one_named_feature_and_labels_no_other() ->
 
 
 def test_the_only_negations_in_training_sentences_are_labelled_or_of_the_amount() -> None:
-    """ "not" outside a negated reference is the amount's ("not all of it": some; "all of it,
-    not just some": all)."""
+    """ "not" outside a negated reference is the amount's ("not all of it", "some, not all,":
+    some)."""
     rng = np.random.default_rng(15)
     for i in range(1500):
         ref = sample_reference(rng, ("pick", "pour")[i % 2])
         if _has(ref.text, "not") and ref.labels["negated"] == "none":
             amounts = ("not all of it", "not everything", "not the whole thing", "not all,",
-                       "not all", "not just some")  # fmt: skip
+                       "not all")  # fmt: skip
             assert any(_has(ref.text, a) for a in amounts), ref.text

@@ -75,7 +75,6 @@ PARSER_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
             "all the balls",
             "all of the beads",
             "everything in it",
-            "all of it, not just some",
             "everything, leaving nothing",
         ),
     }
