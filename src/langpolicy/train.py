@@ -22,7 +22,6 @@ from langpolicy.policy.augment import StateNoise, perturb_states, word_offsets
 from langpolicy.policy.base import PolicyModule
 from langpolicy.policy.checkpoint import (
     RUNTIME_SETTINGS,
-    load_member,
     load_training_checkpoint,
     save_policy,
     save_training_checkpoint,
@@ -30,6 +29,7 @@ from langpolicy.policy.checkpoint import (
 from langpolicy.policy.config import PolicyConfig
 from langpolicy.policy.language import WordTable
 from langpolicy.policy.losses import sample_loss_steps
+from langpolicy.policy.member import load_member
 from langpolicy.policy.variants import build_policy
 from langpolicy.train_config import TrainConfig as TrainConfig  # re-exported: the recipe
 
