@@ -105,15 +105,15 @@ class Trainer:
         if not samples:
             raise InvalidInputError("the training set is empty")
         sentences = [s["sentence"] for s in samples]
+        vocab = training_vocabulary(sentences)
         if cfg.init:  # fine-tuning: the model, its words and normalizer are the init's
-            self.policy, self.cfg = initial_policy(cfg, training_vocabulary(sentences))
+            self.policy, self.cfg = initial_policy(cfg, vocab)
             self.policy.set_sentence_bank([*self.policy.bank.sentences, *sentences])
         else:
             # the initial weights come from cfg.seed alone; the caller's global torch RNG is
             # left as it was (every later draw of training uses self._gen)
             with torch.random.fork_rng(devices=[]):
                 torch.manual_seed(cfg.seed)
-                vocab = training_vocabulary(sentences)
                 words = WordTable.build(cfg.policy.encoder, vocab, glove_path)
                 self.policy = build_policy(cfg.policy, words)  # cfg.policy.variant picks it
             self.policy.set_sentence_bank(sentences)  # saved with it

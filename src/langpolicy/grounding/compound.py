@@ -52,6 +52,8 @@ class TaskSplit:
 
 @dataclass(frozen=True)
 class Cut:
+    """A sentence cut at one conjunction: the candidate pick and pour sentences."""
+
     left: str
     right: str
     sequenced: bool
