@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import concurrent.futures
+import multiprocessing
 from collections.abc import Iterator
 
 import numpy as np
@@ -9,7 +11,10 @@ import pytest
 
 from langpolicy.constants import IMAGE_HEIGHT, IMAGE_WIDTH
 from langpolicy.sim.camera import Camera, boxes_from_segmentation
+from langpolicy.sim import mujoco
 from langpolicy.sim.env import TabletopEnv
+from langpolicy.sim.scene import sample_scene
+from langpolicy.sim.world import World
 
 SEEDS = (0, 1, 2, 7)
 
@@ -128,3 +133,74 @@ def test_boxes_from_segmentation_on_a_synthetic_image() -> None:
     assert boxes[0] == pytest.approx((5 / 20, 2 / 10, 10 / 20, 7 / 10))
     assert boxes[1] == pytest.approx((19 / 20, 9 / 10, 1.0, 1.0))
     assert boxes[2] is None  # object 2 has no pixel
+
+
+def _mujoco_renderer_images(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """RGB and geom ids as `mujoco.Renderer` draws them (its own GL context), for reference."""
+    r = mujoco.Renderer(world.model, height=IMAGE_HEIGHT, width=IMAGE_WIDTH)
+    try:
+        r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        r.update_scene(world.data, camera=world.model.camera("main").id)
+        rgb = r.render().copy()
+        r.enable_segmentation_rendering()
+        r.update_scene(world.data, camera=world.model.camera("main").id)
+        seg = r.render()
+        ids = seg[..., 0].astype(np.int32)
+        ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1
+        return rgb, ids
+    finally:
+        r.close()
+
+
+@pytest.mark.parametrize("seed", (0, 3))
+def test_images_are_mujoco_renderers_pixel_for_pixel(seed: int) -> None:
+    """Two cameras on the shared GL context, one after the other, draw what a fresh
+    mujoco.Renderer draws: the datasets' images do not depend on the sharing."""
+    world = World(sample_scene(seed))
+    world.step(5)
+    expected_rgb, expected_ids = _mujoco_renderer_images(world)
+    for _ in range(2):
+        cam = Camera(world.model)
+        try:
+            np.testing.assert_array_equal(cam.segmentation(world.data), expected_ids)
+            np.testing.assert_array_equal(cam.rgb(world.data), expected_rgb)
+        finally:
+            cam.close()
+
+
+def test_a_camera_renders_from_another_thread_and_in_a_spawned_process() -> None:
+    world = World(sample_scene(1))
+    cam = Camera(world.model)
+    try:
+        here = cam.rgb(world.data)
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:
+            there = pool.submit(cam.rgb, world.data).result()
+        np.testing.assert_array_equal(there, here)
+        with multiprocessing.get_context("spawn").Pool(1) as pool:
+            child = pool.apply(_render_seed, (1,))
+        np.testing.assert_array_equal(child, here)
+    finally:
+        cam.close()
+
+
+def _render_seed(seed: int) -> np.ndarray:
+    world = World(sample_scene(seed))
+    cam = Camera(world.model)  # this process's own shared GL context
+    try:
+        return cam.rgb(world.data)
+    finally:
+        cam.close()
+
+
+def test_a_closed_camera_and_an_oversized_image_are_refused() -> None:
+    world = World(sample_scene(0))
+    cam = Camera(world.model)
+    cam.close()
+    cam.close()  # closing twice is harmless
+    with pytest.raises(RuntimeError, match="closed"):
+        cam.rgb(world.data)
+    width = world.model.vis.global_.offwidth
+    with pytest.raises(ValueError, match="offscreen framebuffer"):
+        Camera(world.model, width=width + 1)
+    Camera(world.model, width=width, height=10).close()  # the edge itself is allowed

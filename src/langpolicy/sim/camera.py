@@ -5,43 +5,80 @@ from __future__ import annotations
 import numpy as np
 
 from langpolicy.constants import IMAGE_HEIGHT, IMAGE_WIDTH
-from langpolicy.sim import mujoco
+from langpolicy.sim import gl_context, mujoco
 
 CAMERA_NAME = "main"
 
 
 class Camera:
-    """Renders the `main` camera at 569x320; one GL context per model, reused across frames."""
+    """Renders the `main` camera at 569x320 on the process's shared GL context (gl_context).
+
+    The images are those of `mujoco.Renderer` with reflections and shadows off, pixel for
+    pixel; only the GL context is shared instead of made per camera.
+    """
 
     def __init__(
         self, model: mujoco.MjModel, width: int = IMAGE_WIDTH, height: int = IMAGE_HEIGHT
     ) -> None:
+        buffer = (model.vis.global_.offwidth, model.vis.global_.offheight)
+        if width > buffer[0] or height > buffer[1]:
+            raise ValueError(
+                f"image {width}x{height} is larger than the model's offscreen framebuffer "
+                f"{buffer[0]}x{buffer[1]} (<visual><global offwidth offheight>)"
+            )
         self.model = model
         self.width, self.height = width, height
-        self._renderer = mujoco.Renderer(model, height=height, width=width)
-        self._camera = model.camera(CAMERA_NAME).id
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._camera.fixedcamid = model.camera(CAMERA_NAME).id
+        self._option = mujoco.MjvOption()
+        self._scene = mujoco.MjvScene(model, maxgeom=10_000)
         # Reflections and shadows cost ~4x on the software renderer; the scene has neither.
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        self._con: mujoco.MjrContext | None = gl_context.make_mjr_context(model)
+
+    def _render(self, data: mujoco.MjData, segment: bool) -> np.ndarray:
+        """The framebuffer (H, W, 3) uint8, top row first; with `segment`, segment colours."""
+        if self._con is None:
+            raise RuntimeError("the camera is closed")
+        mujoco.mjv_updateScene(
+            self.model, data, self._option, None, self._camera,
+            mujoco.mjtCatBit.mjCAT_ALL.value, self._scene,
+        )  # fmt: skip
+        flags = (mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_IDCOLOR)
+        for f in flags:
+            self._scene.flags[f] = segment
+        out = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        try:
+            with gl_context.current():
+                mujoco.mjr_render(self._rect, self._scene, self._con)
+                mujoco.mjr_readPixels(out, None, self._rect, self._con)
+        finally:
+            for f in flags:
+                self._scene.flags[f] = 0
+        return np.flipud(out)  # OpenGL's rows run bottom to top
 
     def rgb(self, data: mujoco.MjData) -> np.ndarray:
         """RGB image (H, W, 3) uint8."""
-        self._renderer.disable_segmentation_rendering()
-        self._renderer.update_scene(data, camera=self._camera)
-        return self._renderer.render().copy()
+        return np.ascontiguousarray(self._render(data, segment=False))
 
     def segmentation(self, data: mujoco.MjData) -> np.ndarray:
         """Geom id per pixel (H, W) int32; -1 where no geom."""
-        self._renderer.enable_segmentation_rendering()
-        self._renderer.update_scene(data, camera=self._camera)
-        seg = self._renderer.render()
-        self._renderer.disable_segmentation_rendering()
-        ids = seg[..., 0].astype(np.int32)
-        ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1
-        return ids
+        colour = self._render(data, segment=True).astype(np.int32)
+        segid = colour[..., 0] + (colour[..., 1] << 8) + (colour[..., 2] << 16)  # 0: none
+        # segid - 1 indexes the scene's geoms (mjRND_IDCOLOR); keep those that are model geoms
+        lookup = np.full(self._scene.ngeom + 1, -1, dtype=np.int32)
+        for g in self._scene.geoms[: self._scene.ngeom]:
+            if g.segid >= 0 and g.objtype == int(mujoco.mjtObj.mjOBJ_GEOM):
+                lookup[g.segid + 1] = g.objid
+        return lookup[segid]
 
     def close(self) -> None:
-        self._renderer.close()
+        if self._con is not None:
+            gl_context.free_mjr_context(self._con)
+            self._con = None
 
 
 def boxes_from_segmentation(
