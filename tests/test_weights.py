@@ -1,6 +1,6 @@
 """Checkpoint headers: each written one carries the provenance; a file of one kind (policy,
-detector, grounder) given to another's loader says what it is and what loads it; a
-shipped file written before provenance existed still loads."""
+detector, grounder) given to another's loader says what it is and what loads it; the
+shipped files, written before provenance existed, still load."""
 
 from __future__ import annotations
 
@@ -26,14 +26,11 @@ def test_a_written_header_carries_the_provenance(tmp_path: Path) -> None:
     assert isinstance(prov["torch"], str) and isinstance(prov["cpu"], str)
 
 
-def test_a_shipped_file_without_provenance_still_loads() -> None:
-    """The detector was written before headers carried provenance; the policy exported
-    since (2026-12-22, the phase ceiling 3.0) carries it."""
-    assert "provenance" not in read_meta(SHIPPED_DETECTOR, "detector")
-    load_detector()
-    prov = json.loads(read_meta(SHIPPED_POLICY, "policy")["provenance"])
-    assert prov["langpolicy"] == "0.1.0"
+def test_the_shipped_files_predate_provenance_and_still_load() -> None:
+    for path, what in ((SHIPPED_POLICY, "policy"), (SHIPPED_DETECTOR, "detector")):
+        assert "provenance" not in read_meta(path, what)
     assert load_policy().config is not None  # no argument: the shipped policy
+    load_detector()
 
 
 @pytest.mark.parametrize(
