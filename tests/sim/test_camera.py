@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures
+import gc
 import multiprocessing
 from collections.abc import Iterator
 
@@ -11,7 +12,7 @@ import pytest
 
 from langpolicy.constants import IMAGE_HEIGHT, IMAGE_WIDTH
 from langpolicy.sim.camera import Camera, boxes_from_segmentation
-from langpolicy.sim import mujoco
+from langpolicy.sim import gl_context, mujoco
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene
 from langpolicy.sim.world import World
@@ -204,3 +205,51 @@ def test_a_closed_camera_and_an_oversized_image_are_refused() -> None:
     with pytest.raises(ValueError, match="offscreen framebuffer"):
         Camera(world.model, width=width + 1)
     Camera(world.model, width=width, height=10).close()  # the edge itself is allowed
+
+
+def test_the_gl_context_is_renewed_and_a_retired_one_freed_by_its_last_camera(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Freed MjrContexts leave memory in their GL context (docs/scale.md), so every
+    RENEW_AFTER cameras a fresh one starts; the old one lives while a camera still uses it."""
+    monkeypatch.setattr(gl_context, "RENEW_AFTER", 2)
+    world = World(sample_scene(2))
+    first = [Camera(world.model) for _ in range(2)]  # fill the context in use (or a new one)
+    ctx = first[-1]._ctx
+    assert first[0]._ctx is ctx or first[0]._ctx.retired
+    third = Camera(world.model)  # the limit reached: a fresh context
+    assert third._ctx is not ctx and ctx.retired and ctx.alive
+    first[-1].close()
+    assert ctx.alive == (first[0]._ctx is ctx)  # still used by the first camera, if it is on it
+    expected = third.rgb(world.data)
+    np.testing.assert_array_equal(first[0].rgb(world.data), expected)  # both contexts draw
+    first[0].close()
+    assert not ctx.alive  # its last camera closed
+    third.close()
+
+
+def test_a_dropped_camera_frees_its_buffers() -> None:
+    world = World(sample_scene(0))
+    cam = Camera(world.model)
+    ctx = cam._ctx
+    users = ctx.users
+    del cam
+    gc.collect()
+    assert ctx.users == users - 1
+
+
+def test_cameras_alive_together_draw_their_own_scenes() -> None:
+    """Cameras of two scenes on one GL context, drawn in turn and one closed between: each
+    image is its scene's (each binds its own framebuffer)."""
+    worlds = [World(sample_scene(s)) for s in (4, 5)]
+    expected = [_mujoco_renderer_images(w)[0] for w in worlds]
+    cams = [Camera(w.model) for w in worlds]
+    extra = Camera(worlds[0].model)
+    try:
+        for _ in range(2):
+            for cam, w, want in zip(cams, worlds, expected, strict=True):
+                np.testing.assert_array_equal(cam.rgb(w.data), want)
+            extra.close()  # frees its buffers on the same context
+    finally:
+        for cam in cams:
+            cam.close()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from langpolicy.constants import IMAGE_HEIGHT, IMAGE_WIDTH
@@ -37,7 +39,8 @@ class Camera:
         self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self._rect = mujoco.MjrRect(0, 0, width, height)
-        self._con: mujoco.MjrContext | None = gl_context.make_mjr_context(model)
+        self._con: mujoco.MjrContext | None = None
+        self._ctx, self._con = gl_context.make_mjr_context(model)
 
     def _render(self, data: mujoco.MjData, segment: bool) -> np.ndarray:
         """The framebuffer (H, W, 3) uint8, top row first; with `segment`, segment colours."""
@@ -52,7 +55,11 @@ class Camera:
             self._scene.flags[f] = segment
         out = np.empty((self.height, self.width, 3), dtype=np.uint8)
         try:
-            with gl_context.current():
+            with self._ctx.current():
+                # The bound framebuffer is the GL context's, shared with other cameras:
+                # bind this camera's own before drawing (a camera closed on the same
+                # context unbinds it).
+                mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
                 mujoco.mjr_render(self._rect, self._scene, self._con)
                 mujoco.mjr_readPixels(out, None, self._rect, self._con)
         finally:
@@ -76,9 +83,16 @@ class Camera:
         return lookup[segid]
 
     def close(self) -> None:
+        """Free the camera's GL buffers (a dropped camera does it when collected)."""
         if self._con is not None:
-            gl_context.free_mjr_context(self._con)
-            self._con = None
+            con, self._con = self._con, None
+            gl_context.free_mjr_context(self._ctx, con)
+
+    def __del__(self) -> None:
+        # Without the GL context current, MjrContext's own destructor frees nothing and
+        # about 12 MB stay behind per camera (measured), so a dropped camera closes itself.
+        with contextlib.suppress(Exception):  # at interpreter exit the modules may be gone
+            self.close()
 
 
 def boxes_from_segmentation(
