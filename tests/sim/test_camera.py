@@ -213,19 +213,21 @@ def test_the_gl_context_is_renewed_and_a_retired_one_freed_by_its_last_camera(
     """Freed MjrContexts leave memory in their GL context (docs/scale.md), so every
     RENEW_AFTER cameras a fresh one starts; the old one lives while a camera still uses it."""
     monkeypatch.setattr(gl_context, "RENEW_AFTER", 2)
+    monkeypatch.setattr(gl_context, "_active", None)  # start from no context at all
     world = World(sample_scene(2))
-    first = [Camera(world.model) for _ in range(2)]  # fill the context in use (or a new one)
-    ctx = first[-1]._ctx
-    assert first[0]._ctx is ctx or first[0]._ctx.retired
+    first = [Camera(world.model) for _ in range(2)]
+    ctx = first[0]._ctx
+    assert first[1]._ctx is ctx and not ctx.retired
     third = Camera(world.model)  # the limit reached: a fresh context
     assert third._ctx is not ctx and ctx.retired and ctx.alive
-    first[-1].close()
-    assert ctx.alive == (first[0]._ctx is ctx)  # still used by the first camera, if it is on it
+    first[1].close()
+    assert ctx.alive  # the first camera still uses it
     expected = third.rgb(world.data)
     np.testing.assert_array_equal(first[0].rgb(world.data), expected)  # both contexts draw
     first[0].close()
     assert not ctx.alive  # its last camera closed
     third.close()
+    assert third._ctx.alive  # the context in use stays, though no camera is open
 
 
 def test_a_dropped_camera_frees_its_buffers() -> None:
