@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from langpolicy.constants import IMAGE_HEIGHT, IMAGE_WIDTH
-from langpolicy.sim.camera import Camera, boxes_from_segmentation
 from langpolicy.sim import gl_context, mujoco
+from langpolicy.sim.camera import Camera, boxes_from_segmentation
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene
 from langpolicy.sim.world import World
