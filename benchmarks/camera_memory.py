@@ -72,6 +72,24 @@ def _measure(way: str, n: int) -> dict[str, float]:
     }
 
 
+COLUMNS = (  # header, key, width, format
+    ("n", "cameras", 5, "d"),
+    ("first ms", "first_make_ms", 9, ".0f"),
+    ("make ms", "make_ms", 8, ".1f"),
+    ("RSS +MB", "rss_growth_mb", 8, ".1f"),
+    ("MB/camera", "mb_per_camera", 10, ".3f"),
+)
+
+
+def _table(rows: dict[str, dict[str, float]]) -> list[str]:
+    head = f"{'cameras':<26}" + "".join(f" {h:>{w}}" for h, _, w, _ in COLUMNS)
+    body = [
+        f"{way:<26}" + "".join(f" {r[k]:>{w}{fmt}}" for _, k, w, fmt in COLUMNS)
+        for way, r in rows.items()
+    ]
+    return [head, *body]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--cameras", type=int, default=200)
@@ -86,17 +104,10 @@ def main() -> None:
         with ctx.Pool(1) as pool:
             rows[way] = pool.apply(_measure, (way, args.cameras))
 
-    print(
-        f"{'cameras':<26} {'n':>5} {'first ms':>9} {'make ms':>8} {'RSS +MB':>8} {'MB/camera':>10}"
-    )
-    for way, r in rows.items():
-        print(
-            f"{way:<26} {r['cameras']:>5} {r['first_make_ms']:>9.0f} {r['make_ms']:>8.1f} "
-            f"{r['rss_growth_mb']:>8.1f} {r['mb_per_camera']:>10.3f}"
-        )
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(stamped({"rows": rows}), indent=2) + "\n")
+    for line in _table(rows):
+        print(line)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(stamped({"rows": rows}), indent=2) + "\n")
     shared, renderer = rows["shared, closed"], rows["mujoco.Renderer, closed"]
     print(f"shared_rss_growth_mb: {shared['rss_growth_mb']:.1f}")
     print(f"renderer_rss_growth_mb: {renderer['rss_growth_mb']:.1f}")
