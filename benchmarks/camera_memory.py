@@ -25,7 +25,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from langpolicy.provenance import stamped
 
-WAYS = ("shared, closed", "shared, dropped", "mujoco.Renderer, closed")
+WAYS: dict[str, tuple[bool, bool]] = {  # name: (the shared context, closed)
+    "shared, closed": (True, True),
+    "shared, dropped": (True, False),
+    "mujoco.Renderer, closed": (False, True),
+}
 
 
 def _rss_mb() -> float:
@@ -33,7 +37,7 @@ def _rss_mb() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
 
 
-def _measure(way: str, n: int) -> dict[str, float]:
+def _measure(shared: bool, close: bool, n: int) -> dict[str, float]:
     from langpolicy.sim import mujoco
     from langpolicy.sim.camera import Camera
     from langpolicy.sim.scene import sample_scene
@@ -43,19 +47,18 @@ def _measure(way: str, n: int) -> dict[str, float]:
 
     def one() -> float:
         t0 = time.perf_counter()
-        if way.startswith("mujoco.Renderer"):
-            r = mujoco.Renderer(world.model, height=320, width=569)
-            made = time.perf_counter() - t0
-            r.update_scene(world.data, camera="main")
-            r.render()
-            r.close()
-        else:
+        if shared:
             cam = Camera(world.model)
             made = time.perf_counter() - t0
             cam.rgb(world.data)
-            if way.endswith("closed"):
-                cam.close()
-            del cam
+        else:
+            cam = mujoco.Renderer(world.model, height=320, width=569)
+            made = time.perf_counter() - t0
+            cam.update_scene(world.data, camera="main")
+            cam.render()
+        if close:
+            cam.close()
+        del cam
         gc.collect()
         return made
 
@@ -100,9 +103,9 @@ def main() -> None:
 
     ctx = mp.get_context("spawn")
     rows = {}
-    for way in WAYS:
+    for way, (shared, close) in WAYS.items():
         with ctx.Pool(1) as pool:
-            rows[way] = pool.apply(_measure, (way, args.cameras))
+            rows[way] = pool.apply(_measure, (shared, close, args.cameras))
 
     for line in _table(rows):
         print(line)

@@ -82,7 +82,8 @@ _active: SharedContext | None = None
 
 
 def make_mjr_context(model: mujoco.MjModel) -> tuple[SharedContext, mujoco.MjrContext]:
-    """An MjrContext for `model`, rendering offscreen, and the shared GL context it is on."""
+    """An MjrContext for `model` and the shared GL context it is on. (Its offscreen
+    framebuffer is bound by the camera at each frame: the binding is the GL context's.)"""
     global _active
     with _lock:
         if _active is None or _active.made >= RENEW_AFTER:
@@ -93,7 +94,6 @@ def make_mjr_context(model: mujoco.MjModel) -> tuple[SharedContext, mujoco.MjrCo
         ctx = _active
         with ctx.current():
             con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
-            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, con)
         ctx.made += 1
         ctx.users += 1
     return ctx, con
