@@ -104,6 +104,7 @@ def main() -> None:
     base = PhysicsConfig()
     settings = {
         "default": base,
+        "free particles": replace(base, particle_joint="free"),
         "no sleeping": replace(base, sleep=False),
         "elliptic cone": replace(base, cone="elliptic", impratio=10.0),
         "dt 2 ms": replace(base, timestep=0.002),

@@ -156,6 +156,34 @@ def test_other_arguments_or_version_are_refused_and_nothing_changes(
     assert digests(reference) == before
 
 
+def test_other_physics_or_none_recorded_are_refused_and_nothing_changes(
+    reference: Path, fake_physics: Run, tmp_path: Path
+) -> None:
+    """A dataset never mixes chunks of two simulations: resuming or merging one made with
+    other physics (or by a langpolicy that recorded none) is refused, naming the setting."""
+    from dataclasses import asdict
+
+    from langpolicy.sim.mjcf import PhysicsConfig
+
+    data = load_manifest(reference)
+    assert data["physics"] == asdict(PhysicsConfig())
+    before = digests(reference)
+    data["physics"]["particle_joint"] = "free"
+    (reference / "manifest.json").write_text(json.dumps(data))
+    with pytest.raises(DatasetError, match="particle_joint: 'free' there, 'slide' here"):
+        fake_physics(_cfg(reference))
+    with pytest.raises(DatasetError, match="particle_joint: 'free' there"):
+        merge([reference], tmp_path / "merged")
+    del data["physics"]
+    (reference / "manifest.json").write_text(json.dumps(data))
+    with pytest.raises(DatasetError, match="records no physics"):
+        fake_physics(_cfg(reference))
+    data["physics"] = asdict(PhysicsConfig())  # the same physics again: it resumes
+    (reference / "manifest.json").write_text(json.dumps(data))
+    assert fake_physics(_cfg(reference), failing=FAILING).complete
+    assert digests(reference) == before
+
+
 def test_a_directory_that_is_not_a_dataset_is_refused(tmp_path: Path, fake_physics: Run) -> None:
     (tmp_path / "notes.txt").write_text("mine")
     with pytest.raises(DatasetError, match=r"not empty and holds no manifest\.json"):

@@ -42,11 +42,7 @@ def _world() -> World:
 
 
 def _teleport(w: World, particle: int, xyz: tuple[float, float, float]) -> None:
-    adr = w.particle_qpos_adr[CUP][particle]
-    w.data.qpos[adr : adr + 3] = xyz
-    w.data.qpos[adr + 3 : adr + 7] = (1.0, 0.0, 0.0, 0.0)
-    dof = w.model.jnt_dofadr[w.model.body_jntadr[w.particle_bodies[CUP][particle]]]
-    w.data.qvel[dof : dof + 6] = 0.0
+    w.place_particles(CUP, np.array([xyz]), which=np.array([particle]))
 
 
 def _bowl_point(w: World, bowl: str, local_xy: tuple[float, float], z: float) -> tuple:

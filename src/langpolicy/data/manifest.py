@@ -20,6 +20,7 @@ from langpolicy.data.shards import ChunkInfo, atomic_write_bytes
 from langpolicy.errors import InvalidInputError
 from langpolicy.provenance import KEY as PROVENANCE
 from langpolicy.provenance import provenance
+from langpolicy.sim.mjcf import PhysicsConfig
 from langpolicy.sim.seeds import validate_seed
 
 CHUNK_RE = re.compile(r"^chunk-(\d{6})\.h5$")
@@ -144,6 +145,30 @@ def check_args(root: Path, data: Mapping[str, Any], args: DatasetArgs) -> None:
         )
 
 
+def physics_record() -> dict[str, Any]:
+    """The physics every episode of a dataset made by this langpolicy is simulated with."""
+    return asdict(PhysicsConfig())
+
+
+def check_physics(root: Path, data: Mapping[str, Any]) -> None:
+    """DatasetError unless the dataset was simulated with this langpolicy's physics, so that
+    a resumed or merged dataset never mixes chunks of two simulations."""
+    have, want = data.get("physics"), physics_record()
+    if have == want:
+        return
+    if have is None:
+        why = "its manifest records no physics (it was made before langpolicy recorded it)"
+    else:
+        diffs = [
+            f"{k}: {have.get(k)!r} there, {v!r} here" for k, v in want.items() if have.get(k) != v
+        ]
+        why = f"it was simulated with other physics ({'; '.join(diffs)})"
+    raise DatasetError(
+        f"{root}: {why}. Resume it with the langpolicy that made it (its manifest's "
+        "provenance), or choose another --out directory."
+    )
+
+
 @contextmanager
 def locked(root: Path) -> Iterator[None]:
     """An exclusive lock on the directory (processes of several shards may share it)."""
@@ -188,6 +213,7 @@ def new_manifest(args: DatasetArgs) -> Manifest:
         "format": S.DATASET_FORMAT,
         "dataset_version": S.DATASET_VERSION,
         "args": args.as_dict(),
+        "physics": physics_record(),
         "status": "in-progress",
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         PROVENANCE: provenance(),  # of the run that created it
@@ -211,7 +237,7 @@ def prepare_dir(root: Path, args: DatasetArgs) -> Manifest:
     """Create the dataset directory, or check that an existing one holds this dataset.
 
     Refuses (DatasetError, nothing touched) a file, a non-empty directory without manifest,
-    another dataset version, or other arguments.
+    another dataset version, other arguments, or other physics.
     """
     if root.exists() and not root.is_dir():
         raise DatasetError(f"--out {root} exists and is not a directory")
@@ -231,6 +257,7 @@ def prepare_dir(root: Path, args: DatasetArgs) -> Manifest:
                 _write(root, data)
     check_version(root, data)
     check_args(root, data, args)
+    check_physics(root, data)
     (root / S.CHUNK_DIR).mkdir(exist_ok=True)
     return data
 

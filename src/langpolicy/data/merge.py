@@ -14,6 +14,7 @@ from langpolicy.data.manifest import (
     assemble,
     check_args,
     check_chunk,
+    check_physics,
     chunk_entry,
     chunk_files,
     chunk_path,
@@ -44,6 +45,7 @@ def merge(sources: Sequence[Path], out: Path) -> Assembly:
     args = args_of(manifests[0])
     for src, data in zip(sources, manifests, strict=True):
         check_args(Path(src), data, args)
+        check_physics(Path(src), data)
     out = Path(out)
     prepare_dir(out, args)
     best: dict[int, ChunkInfo] = {}

@@ -37,6 +37,10 @@ CUP_MASS: Final[float] = 0.12
 TABLE_FRICTION: Final[float] = 0.5
 """The table's friction wins every contact with it (priority 2): a cup pushed sideways at
 grasp height then slides instead of tipping (it tips when friction * height > radius)."""
+PARTICLE_JOINTS: Final[tuple[str, ...]] = ("slide", "free")
+_SLIDE_XYZ: Final[str] = "".join(
+    f'<joint type="slide" axis="{axis}"/>' for axis in ("1 0 0", "0 1 0", "0 0 1")
+)
 
 
 @dataclass(frozen=True)
@@ -49,6 +53,13 @@ class PhysicsConfig:
     particle_mass: float = 0.002
     particle_condim: int = 1
     """1 = frictionless particle contacts (one constraint row each, the fastest)."""
+    particle_joint: str = "slide"
+    """How a particle moves. "slide": three slide joints, translation only (3 degrees of
+    freedom). A frictionless contact pushes along the normal, through a sphere's centre, so
+    it never turns a particle: the free joint's three rotations carry nothing but cost the
+    solver (1.45x slower expert episodes, benchmarks/sim_speed.py). "free": a free joint, as
+    datasets made before 2026-12-22 were simulated; needed when particle contacts have
+    friction (particle_condim > 1), which turns them."""
     solver: str = "Newton"
     iterations: int = 30
     impratio: float = 1.0
@@ -70,6 +81,16 @@ class PhysicsConfig:
         if self.particle_condim not in (1, 3, 4, 6):
             raise InvalidInputError(
                 f"particle_condim must be one of 1, 3, 4, 6, got {self.particle_condim}"
+            )
+        if self.particle_joint not in PARTICLE_JOINTS:
+            raise InvalidInputError(
+                f"particle_joint must be one of {', '.join(PARTICLE_JOINTS)}, "
+                f"got {self.particle_joint!r}"
+            )
+        if self.particle_joint == "slide" and self.particle_condim != 1:
+            raise InvalidInputError(
+                f"particle_joint='slide' holds only frictionless particles (particle_condim=1); "
+                f"particle_condim={self.particle_condim} turns them: use particle_joint='free'"
             )
         if self.cone not in ("pyramidal", "elliptic"):
             raise InvalidInputError(f"cone must be pyramidal or elliptic, got {self.cone!r}")
@@ -160,12 +181,13 @@ def particle_offsets(n: int, radius: float) -> np.ndarray:
 def _particles_xml(obj: PlacedObject, physics: PhysicsConfig) -> str:
     x, y, _ = obj.position
     rgba = _fmt(np.clip(np.array(obj.cls.rgba) * 0.5 + 0.35, 0, 1)[:3]) + " 1"
+    joints = _SLIDE_XYZ if physics.particle_joint == "slide" else "<freejoint/>"
     lines = []
     for k, off in enumerate(particle_offsets(physics.particles_per_cup, physics.particle_radius)):
         pos = (x + off[0], y + off[1], off[2])
         lines.append(
             f'<body name="{obj.id}_p{k}" pos="{_fmt(pos)}">'
-            f'<freejoint/><geom class="particle" rgba="{rgba}"/></body>'
+            f'{joints}<geom class="particle" rgba="{rgba}"/></body>'
         )
     return "\n".join(lines)
 

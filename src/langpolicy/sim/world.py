@@ -85,9 +85,11 @@ class World:
             )
             self.particle_bodies[cup.id] = ids
             self.particle_qpos_adr[cup.id] = m.jnt_qposadr[m.body_jntadr[ids]]
+        # Translational speeds: the free joints' first three dofs and every slide joint.
         free = np.nonzero(m.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0]
         lin = m.jnt_dofadr[free][:, None] + np.arange(3)
-        self._speed_dofs = np.concatenate([lin.ravel(), self.arm_dof_adr])
+        slide = m.jnt_dofadr[m.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE]
+        self._speed_dofs = np.unique(np.concatenate([lin.ravel(), slide, self.arm_dof_adr]))
         self.gripper_command = 0.0
         self.blown_up = False
 
@@ -104,9 +106,7 @@ class World:
             base = np.array(cup.position)
             c, s = np.cos(cup.yaw), np.sin(cup.yaw)
             rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            for adr, off in zip(self.particle_qpos_adr[cup.id], offsets @ rot.T, strict=True):
-                d.qpos[adr : adr + 3] = base + off
-                d.qpos[adr + 3 : adr + 7] = (1.0, 0.0, 0.0, 0.0)
+            self.place_particles(cup.id, base + offsets @ rot.T)
         d.ctrl[self.arm_actuators] = arm
         d.ctrl[self.gripper_actuators] = FINGER_OPEN
         self.gripper_command = 0.0
@@ -179,6 +179,25 @@ class World:
 
     def object_rotation(self, object_id: str) -> np.ndarray:
         return self.data.xmat[self.object_body[object_id]].reshape(3, 3).copy()
+
+    def place_particles(
+        self, cup_id: str, positions: np.ndarray, which: np.ndarray | None = None
+    ) -> None:
+        """Put particles of `cup_id` (all, or the indices `which`) at world `positions`
+        (n, 3), at rest and upright. xpos follows at the next forward or step."""
+        m, d = self.model, self.data
+        idx = np.arange(len(self.particle_bodies[cup_id])) if which is None else np.asarray(which)
+        positions = np.asarray(positions, dtype=float).reshape(len(idx), 3)
+        for k, xyz in zip(idx, positions, strict=True):
+            body, adr = self.particle_bodies[cup_id][k], self.particle_qpos_adr[cup_id][k]
+            dof = m.jnt_dofadr[m.body_jntadr[body]]
+            if self.physics.particle_joint == "free":  # qpos: position, quaternion
+                d.qpos[adr : adr + 3] = xyz
+                d.qpos[adr + 3 : adr + 7] = (1.0, 0.0, 0.0, 0.0)
+                d.qvel[dof : dof + 6] = 0.0
+            else:  # three slide joints: the displacement from the body's own position
+                d.qpos[adr : adr + 3] = xyz - m.body_pos[body]
+                d.qvel[dof : dof + 3] = 0.0
 
     def particle_positions(self, cup_id: str) -> np.ndarray:
         """Centres of the particles that started in `cup_id`: (n, 3)."""
