@@ -194,5 +194,5 @@ def test_the_only_negations_in_training_sentences_are_labelled_or_of_the_amount(
         ref = sample_reference(rng, ("pick", "pour")[i % 2])
         if _has(ref.text, "not") and ref.labels["negated"] == "none":
             amounts = ("not all of it", "not everything", "not the whole thing", "not all,",
-                       "not all")  # fmt: skip
+                       "not all", "do not empty", "do not keep any")  # fmt: skip
             assert any(_has(ref.text, a) for a in amounts), ref.text

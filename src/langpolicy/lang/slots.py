@@ -112,9 +112,32 @@ EXTRA_POUR_ALL: Final[tuple[Template, ...]] = tuple(
         "empty it in {bowl_phrase}",
         "{verb} {quantity} into {bowl_phrase} until nothing is left",
         "{verb} what is left into {bowl_phrase}",
+        "{verb} into {bowl_phrase} until the {cup_noun} is empty",
+        "{verb} into {bowl_phrase} and leave nothing in the {cup_noun}",
+        "{verb} into {bowl_phrase} and keep none",
+        "{verb} into {bowl_phrase} and do not keep any",
+        "{verb} into {bowl_phrase} and don't leave any behind",
     )
 )
-"""Structures whose words say "all" by themselves ("empty the cup")."""
+"""Structures whose words say "all" by themselves ("empty the cup"), the last five in a
+clause after the bowl ("... until the cup is empty")."""
+EXTRA_POUR_SOME: Final[tuple[Template, ...]] = tuple(
+    Template(t, ("some",))
+    for t in (
+        "{verb} into {bowl_phrase} and keep the rest",
+        "{verb} into {bowl_phrase} but keep the rest in the {cup_noun}",
+        "{verb} into {bowl_phrase} and leave the rest in the {cup_noun}",
+        "{verb} into {bowl_phrase} but leave some in the {cup_noun}",
+        "{verb} into {bowl_phrase} but not everything",
+        "{verb} into {bowl_phrase} but not all of it",
+        "{verb} into {bowl_phrase} but do not empty the {cup_noun}",
+        "{verb} into {bowl_phrase} but don't empty it",
+        "{verb} into {bowl_phrase} without emptying the {cup_noun}",
+    )
+)
+"""Structures whose words say "some" only in a clause after the bowl ("pour into the red
+bowl and keep the rest"): the amount is the clause's, and its "not" negates the amount,
+not a feature of the bowl."""
 NO_AMOUNT_POUR: Final[tuple[Template, ...]] = tuple(
     Template(t)
     for t in (
@@ -252,7 +275,7 @@ def sample_reference(
         fills["cup_phrase"] = phrase
     else:
         q = labels["quantity"]
-        extra = (*EXTRA_POUR, *EXTRA_POUR_ALL) if q == "all" else EXTRA_POUR
+        extra = (*EXTRA_POUR, *(EXTRA_POUR_ALL if q == "all" else EXTRA_POUR_SOME))
         # a no-amount pour still draws a quantity filler its template does not use, so that
         # every later draw of the corpus is the same whatever the template
         some_or_all = q if q != "none" else "all"
