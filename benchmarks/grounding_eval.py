@@ -185,8 +185,11 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
 
 
 def _right(r: dict[str, Any]) -> bool:
+    """For the error list: the case's object, and for a valid pour also its amount."""
     if r["case"] in ("valid", "spatial", "negated"):
-        return r["status"] == "ok" and r["target"] == r["expect"]
+        amount = r["case"] != "valid" or r["subtask"] != "pour"
+        amount = amount or r["quantity_read"] == r["quantity"]
+        return r["status"] == "ok" and r["target"] == r["expect"] and amount
     return r["status"] == r["case"]
 
 

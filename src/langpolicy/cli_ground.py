@@ -64,6 +64,7 @@ def cmd_grounder_train(args: argparse.Namespace) -> int:
         seed=args.seed,
         hidden=args.hidden,
         members=args.members,
+        **({} if args.context is None else {"context": args.context}),
     )
     record = train_grounder(cfg, args.out, progress=not args.no_progress)
     print(json.dumps({k: record[k] for k in ("val_accuracy", "seconds")}, indent=2))
@@ -122,5 +123,12 @@ def add_ground_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
     q.add_argument("--hidden", type=int, default=64)
     q.add_argument("--seed", type=int, default=0, help="member m draws with seed + m")
     q.add_argument("--members", type=int, default=4, help="parsers in the ensemble")
+    q.add_argument(
+        "--context",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="a BiGRU over the token states before the slot attention (default: the "
+        "GrounderTrainConfig default)",
+    )
     q.add_argument("--no-progress", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_grounder_train)

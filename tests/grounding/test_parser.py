@@ -187,6 +187,17 @@ def test_without_a_vocabulary_no_word_is_unknown(shipped: Grounder) -> None:
     assert belief.color_word is None and belief.probs["color"] != {
         v: float(v == "red") for v in SLOT_VALUES["color"]
     }
+    assert not bare.parse("pour some into the vessel").kind_word_unknown
+
+
+def test_the_noun_the_kind_slot_reads_is_flagged_when_the_parser_never_saw_it(
+    shipped: Grounder,
+) -> None:
+    assert "vessel" not in shipped.vocabulary and "bowl" in shipped.vocabulary
+    unknown = shipped.parse("pour some into the vessel")
+    assert unknown.words["kind"] == "vessel" and unknown.kind_word_unknown
+    known = shipped.parse("pour some into the bowl")
+    assert known.words["kind"] == "bowl" and not known.kind_word_unknown
 
 
 def test_an_unknown_word_that_is_no_colour_leaves_the_colour_to_the_parser(
@@ -300,3 +311,72 @@ def test_a_header_without_slots_is_refused_and_without_vocabulary_or_info_loads(
     os.utime(path, ns=(3, 3))
     g = load_grounder(path)
     assert g.vocabulary == frozenset() and g.info == {}
+
+
+def _context_net(hidden: int = 6, seed: int = 1) -> SlotParser:
+    torch.manual_seed(seed)
+    return SlotParser(hidden, context=True).eval()
+
+
+def test_a_context_parser_reads_each_sentence_as_if_it_were_alone() -> None:
+    """The BiGRU runs over a sentence's own tokens: padding, and the other sentences of the
+    batch, change nothing (the backward direction starts at the last real token)."""
+    net = _context_net()
+    rng = np.random.default_rng(4)
+    short = torch.from_numpy(rng.normal(size=(1, 3, 384))).float()
+    alone, alpha_alone = net(short, torch.ones(1, 3, dtype=torch.bool))
+    padded = torch.cat([short, torch.from_numpy(rng.normal(size=(1, 2, 384))).float()], dim=1)
+    other = torch.from_numpy(rng.normal(size=(1, 5, 384))).float()
+    mask = torch.tensor([[True, True, True, False, False], [True] * 5])
+    batched, alpha = net(torch.cat([padded, other]), mask)
+    for a, b in zip(alone, batched, strict=True):
+        np.testing.assert_allclose(b[0].detach().numpy(), a[0].detach().numpy(), atol=1e-5)
+    got = alpha[0].detach().numpy()
+    np.testing.assert_allclose(got[:, :3], alpha_alone[0].detach().numpy(), atol=1e-6)
+    assert float(np.abs(got[:, 3:]).max()) < 1e-6
+
+
+def test_the_context_reads_word_order_and_the_plain_parser_does_not() -> None:
+    """Attention pooling alone is blind to order; the BiGRU is not: the same tokens
+    reversed give the plain parser the same logits and the context parser others."""
+    rng = np.random.default_rng(5)
+    states = torch.from_numpy(rng.normal(size=(1, 4, 384))).float()
+    mask = torch.ones(1, 4, dtype=torch.bool)
+    flipped = states.flip(1)
+    for net, same in ((_net(6), True), (_context_net(6), False)):
+        a, _ = net(states, mask)
+        b, _ = net(flipped, mask)
+        close = all(torch.allclose(x, y, atol=1e-5) for x, y in zip(a, b, strict=True))
+        assert close is same
+
+
+def test_a_context_parser_needs_an_even_hidden_size() -> None:
+    with pytest.raises(InvalidInputError, match="even hidden size, got 5"):
+        SlotParser(5, context=True)
+    assert SlotParser(6, context=True).context is not None
+
+
+def test_a_saved_context_grounder_loads_back_with_its_context(tmp_path: Path) -> None:
+    ens = ParserEnsemble(1, 6, context=True)
+    ens.members[0].load_state_dict(_context_net().state_dict())
+    path = tmp_path / "g.safetensors"
+    save_grounder(ens.eval(), path, {}, frozenset())
+    loaded = load_grounder(path)
+    assert isinstance(loaded.net, ParserEnsemble) and loaded.net.context
+    x = torch.from_numpy(np.random.default_rng(6).normal(size=(1, 3, 384))).float()
+    m = torch.ones(1, 3, dtype=torch.bool)
+    for a, b in zip(ens(x, m)[0], loaded.net(x, m)[0], strict=True):
+        np.testing.assert_allclose(a.detach().numpy(), b.detach().numpy(), atol=1e-6)
+
+
+def test_an_unknown_context_in_the_header_is_refused_and_none_recorded_means_none(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "g.safetensors"
+    save_weights(path, _ensemble(), _meta(str(GROUNDER_VERSION)) | {"context": "lstm"})
+    with pytest.raises(CheckpointError, match="context 'lstm'; valid: 'none', 'bigru'"):
+        load_grounder(path)
+    save_weights(path, _ensemble(), _meta(str(GROUNDER_VERSION)))  # as files before it
+    os.utime(path, ns=(4, 4))
+    loaded = load_grounder(path)
+    assert isinstance(loaded.net, ParserEnsemble) and not loaded.net.context

@@ -170,6 +170,33 @@ def test_the_wrong_kind_for_the_subtask_says_what_the_robot_can_do() -> None:
     assert h.status == "no_match" and h.message.startswith("I can only pour into a bowl")
 
 
+def test_a_noun_the_parser_never_saw_is_not_held_against_either_kind() -> None:
+    """ "pour some into the red vessel", "vessel" read as a cup: known, the cup reading
+    refuses the pour; unknown, only "other" disagrees, and the sub-task picks the bowl."""
+    b = belief("pour some into the red vessel", kind={"cup": 0.7, "bowl": 0.1, "other": 0.2},
+               color="red")  # fmt: skip
+    red_bowl = object_class("bowl-small-round-red")
+    assert fit(b, red_bowl) == pytest.approx(0.1)  # kind: bowl 0.1 + none 0
+    known = ground(b, "pour", TWO_CUPS)
+    assert known.status == "no_match" and known.message.startswith("I can only pour into")
+    unknown = SlotBelief(b.text, b.probs, {**b.words, "kind": "vessel"}, kind_word_unknown=True)
+    assert fit(unknown, red_bowl) == pytest.approx(0.8)  # 1 - P(other)
+    g = ground(unknown, "pour", TWO_CUPS)
+    assert g.status == "ok" and g.target == "bowl-small-round-red"
+    # no bowl of the colour: the message does not claim it was asked to pour into a cup
+    yellow = belief("pour into the yellow vessel", kind="cup", color="yellow")
+    words = {**yellow.words, "kind": "vessel"}
+    h = ground(SlotBelief(yellow.text, yellow.probs, words, kind_word_unknown=True),
+               "pour", TWO_CUPS)  # fmt: skip
+    assert h.status == "no_match" and h.message.startswith("I see no ")
+    # a noun for something else ("other" above the threshold) is still refused as such
+    other = belief("pour into the vessel", kind={"other": 0.6, "cup": 0.4})
+    g = ground(SlotBelief(other.text, other.probs, words, kind_word_unknown=True),
+               "pour", TWO_CUPS)  # fmt: skip
+    assert g.status == "no_match"
+    assert g.message.startswith("I can only pour into a bowl, not a vessel.")
+
+
 def test_a_chosen_answer_gives_that_objects_instruction() -> None:
     g = ground(belief(kind="cup"), "pick", TWO_CUPS)
     assert choice_instruction(g, "cup-blue", TWO_CUPS) == "grab the blue cup"

@@ -10,9 +10,15 @@ attends over the token states and classifies the pooled vector:
     alpha_k = softmax_j(q_k . u_j)              over the sentence's tokens
     p_k     = softmax(W_k relu(V_k sum_j alpha_kj h_j))   over SLOT_VALUES[k]
 
-About 0.2 M parameters on top of the frozen encoder; trained on `lang.slots` references
-(`langpolicy grounder train`); four of them, from four seeds, average their readings
-(`ParserEnsemble`), shipped as `assets/grounder.safetensors`.
+With `context` a small bidirectional GRU runs over the token states first, c_j =
+BiGRU(h)_j (H/2 each way), and both the attention and the heads read [h_j ; c_j]: layer 1
+knows a word's neighbours but not which noun phrase it sits in, so in "pour into the green
+bowl until the cup is empty" the colour slot could not tell the bowl's colour from the
+cup's (docs/grounding.md, "Which noun a word belongs to").
+
+About 0.2 M parameters on top of the frozen encoder (0.3 M with the context); trained on
+`lang.slots` references (`langpolicy grounder train`); four of them, from four seeds,
+average their readings (`ParserEnsemble`), shipped as `assets/grounder.safetensors`.
 """
 
 from __future__ import annotations
@@ -45,6 +51,11 @@ ENCODER_LAYER: Final[int] = 1
 layer 6 in 0.82; colours were poor from either (0.57 / 0.55), shapes better from layer 6
 (0.96 against 0.88)."""
 
+CONTEXT_NONE: Final[str] = "none"
+CONTEXT_BIGRU: Final[str] = "bigru"
+"""The header's `context`: whether the parsers read a BiGRU's context beside the token
+states (`SlotParser`)."""
+
 
 @dataclass(frozen=True)
 class SlotBelief:
@@ -64,6 +75,10 @@ class SlotBelief:
     lexicon: tuple[LexiconReading, ...] = ()
     """Size and shape words the parser never saw, read by their nearest known word
     (`grounding.lexicon`): "cylindrical" as round."""
+    kind_word_unknown: bool = False
+    """The word the kind slot attended to is outside the parser's vocabulary ("vessel"):
+    its cup-or-bowl reading is a guess, which `grounding.resolve.fit` does not hold
+    against an object of either kind."""
 
     def value(self, slot: str) -> str:
         """The most probable value of `slot`."""
@@ -81,13 +96,21 @@ class SlotParser(nn.Module):
     """Token states (B, L, 384) and mask (B, L) -> per slot logits (B, n_k) and the
     attention weights (B, K, L)."""
 
-    def __init__(self, hidden: int = 64) -> None:
+    def __init__(self, hidden: int = 64, context: bool = False) -> None:
         super().__init__()
+        if context and hidden % 2:
+            raise InvalidInputError(f"a context parser needs an even hidden size, got {hidden}")
         self.hidden = hidden
-        self.key = nn.Linear(MINILM_DIM, hidden)
+        self.context = (
+            nn.GRU(MINILM_DIM, hidden // 2, batch_first=True, bidirectional=True)
+            if context
+            else None
+        )
+        width = MINILM_DIM + (hidden if context else 0)
+        self.key = nn.Linear(width, hidden)
         self.query = nn.Parameter(torch.randn(len(SLOTS), hidden) * 0.1)
         self.heads = nn.ModuleList(
-            nn.Sequential(nn.Linear(MINILM_DIM, hidden), nn.ReLU(), nn.Linear(hidden, len(v)))
+            nn.Sequential(nn.Linear(width, hidden), nn.ReLU(), nn.Linear(hidden, len(v)))
             for v in SLOT_VALUES.values()
         )
 
@@ -99,14 +122,28 @@ class SlotParser(nn.Module):
                 f"states must be (B, L, {MINILM_DIM}) with mask (B, L), got "
                 f"{tuple(states.shape)} and {tuple(mask.shape)}"
             )
+        if self.context is not None:
+            states = torch.cat([states, self._context(states, mask)], dim=-1)  # (B, L, 384+H)
         u = torch.tanh(self.key(states))  # (B, L, H)
         scores = torch.einsum("blh,kh->bkl", u, self.query)  # (B, K, L)
         # a sentence with no token left would give NaN; parse() refuses those before here
         scores = scores.masked_fill(~mask[:, None, :], -1e9)
         alpha = torch.softmax(scores, dim=-1)
-        pooled = torch.einsum("bkl,bld->bkd", alpha, states)  # (B, K, 384)
+        pooled = torch.einsum("bkl,bld->bkd", alpha, states)  # (B, K, width)
         logits = [head(pooled[:, k]) for k, head in enumerate(self.heads)]
         return logits, alpha
+
+    def _context(self, states: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """c_j (B, L, H): the BiGRU over each sentence's own tokens (packed, so the
+        backward direction starts at the sentence's last token, not at the padding)."""
+        assert self.context is not None
+        lengths = mask.sum(dim=1).clamp_min(1).cpu()
+        packed = nn.utils.rnn.pack_padded_sequence(
+            states, lengths, batch_first=True, enforce_sorted=False
+        )
+        out, _ = self.context(packed)
+        c, _ = nn.utils.rnn.pad_packed_sequence(out, batch_first=True, total_length=mask.shape[1])
+        return c
 
 
 class ParserEnsemble(nn.Module):
@@ -120,12 +157,13 @@ class ParserEnsemble(nn.Module):
     seed: over four seeds, every slot right on validation words in 0.37-0.51 of references,
     the four together 0.50 (docs/grounding.md)."""
 
-    def __init__(self, members: int = 1, hidden: int = 64) -> None:
+    def __init__(self, members: int = 1, hidden: int = 64, context: bool = False) -> None:
         super().__init__()
         if members < 1:
             raise InvalidInputError(f"an ensemble needs at least one member, got {members}")
         self.hidden = hidden
-        self.members = nn.ModuleList(SlotParser(hidden) for _ in range(members))
+        self.context = context
+        self.members = nn.ModuleList(SlotParser(hidden, context) for _ in range(members))
 
     def forward(
         self, states: torch.Tensor, mask: torch.Tensor
@@ -185,7 +223,8 @@ class Grounder:
             for r in readings:
                 p[r.slot] = {v: float(v == r.value) for v in SLOT_VALUES[r.slot]}
                 words[r.slot] = r.word
-            out.append(SlotBelief(text, p, words, name, values, tuple(readings)))
+            unknown_noun = bool(self.vocabulary) and words["kind"] not in self.vocabulary
+            out.append(SlotBelief(text, p, words, name, values, tuple(readings), unknown_noun))
         return out
 
     def _unknown_features(self, text: str, color_name: str | None) -> list[LexiconReading]:
@@ -249,6 +288,7 @@ def save_grounder(
         "grounder_version": str(GROUNDER_VERSION),
         "hidden": str(net.hidden),
         "members": str(len(net.members)),
+        "context": CONTEXT_BIGRU if net.context else CONTEXT_NONE,
         "slots": json.dumps({k: list(v) for k, v in SLOT_VALUES.items()}),
         "info": json.dumps(dict(info)),
     }
@@ -274,8 +314,15 @@ def load_grounder(path: str | Path | None = None) -> Grounder:
     slots = json.loads(meta.get("slots", "{}"))
     if slots != {k: list(v) for k, v in SLOT_VALUES.items()}:
         raise CheckpointError(f"{p} was trained for other slot values: {slots}")
+    context = meta.get("context", CONTEXT_NONE)  # files written before it have none
+    if context not in (CONTEXT_NONE, CONTEXT_BIGRU):
+        raise CheckpointError(
+            f"{p} has context {context!r}; valid: {CONTEXT_NONE!r}, {CONTEXT_BIGRU!r}"
+        )
     with torch.random.fork_rng(devices=[]):  # initial weights the file replaces
-        net = ParserEnsemble(int(meta.get("members", "1")), int(meta["hidden"]))
+        net = ParserEnsemble(
+            int(meta.get("members", "1")), int(meta["hidden"]), context == CONTEXT_BIGRU
+        )
     load_weights(net, p, "grounder")
     vocabulary = frozenset(json.loads(meta.get("vocabulary", "[]")))
     grounder = Grounder(net, json.loads(meta.get("info", "{}")), vocabulary)

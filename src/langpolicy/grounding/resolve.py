@@ -6,9 +6,10 @@ object is the probability that every slot the sentence fills agrees with it:
     fit(o) = P(kind in {kind(o), none}) * prod_f P(f in {f(o), none})   f = color, size, shape
 
 (a feature the sentence excludes, "the cup that is not green", agrees with every object
-that lacks the value named: `fit`; a feature the object lacks, such as a cup's size,
-agrees with any tabletop value; a
-colour word the parser never saw agrees with each tabletop colour it looks like,
+that lacks the value named: `fit`; a noun the parser never saw, "the vessel", says only
+that the object is on the table, cup or bowl, and the sub-task decides which kind; a
+feature the object lacks, such as a cup's size, agrees with any tabletop value; a colour
+word the parser never saw agrees with each tabletop colour it looks like,
 `SlotBelief.color_values`). Only
 objects the sub-task can act on compete: cups for a pick, bowls for a pour. An object fits
 when fit(o) >= FIT_THRESHOLD. When none does, a clear winner is still taken: the best
@@ -141,7 +142,10 @@ def fit(belief: SlotBelief, cls: ObjectClass) -> float:
         agree_f(o) = (1 - n) P(f in {f(o), none}) + n (1 - P(f = f(o)))
     """
     p = belief.probs
-    total = p["kind"][cls.kind] + p["kind"]["none"]
+    if belief.kind_word_unknown:  # a noun never seen: only "another object" disagrees
+        total = 1.0 - p["kind"]["other"]
+    else:
+        total = p["kind"][cls.kind] + p["kind"]["none"]
     negated = p["negated"]
     for f in FEATURES:
         value = cls.features()[f]
@@ -290,6 +294,8 @@ def _asked(belief: SlotBelief, kind: str) -> str:
 def _no_match_message(belief: SlotBelief, subtask: str, mine: Sequence[Seen]) -> str:
     kind = KIND_OF[subtask]
     said = belief.value("kind")
+    if belief.kind_word_unknown and said in KIND_OF.values():
+        said = kind  # its cup-or-bowl reading was not held against it (`fit`)
     if said not in (kind, "none"):
         verb = "pick up" if subtask == "pick" else "pour into"
         return f"I can only {verb} a {kind}, not a {_asked(belief, said)}. {_listing(mine, kind)}"

@@ -34,6 +34,10 @@ class GrounderTrainConfig:
     seed: int = 0
     members: int = 4
     """Parsers in the ensemble; member m trains on its own corpus, seed `seed + m`."""
+    context: bool = True
+    """A BiGRU over the token states before the slot attention (`SlotParser`); without it
+    the parsers of grounder files before 2026-12-22 (docs/grounding.md, "Which noun a word
+    belongs to")."""
 
     def __post_init__(self) -> None:
         for name in ("sentences", "val_sentences", "epochs", "batch", "hidden", "members"):
@@ -105,7 +109,7 @@ def train_grounder(
     each keeping its epoch with the best validation accuracy (every slot right); write the
     ensemble to `out` (.safetensors). Returns the training record."""
     t0 = time.perf_counter()
-    ensemble = ParserEnsemble(cfg.members, cfg.hidden)
+    ensemble = ParserEnsemble(cfg.members, cfg.hidden, cfg.context)
     vocabulary: frozenset[str] = frozenset()
     records = []
     for m in range(cfg.members):
@@ -144,7 +148,7 @@ def _train_member(
     encode_s = time.perf_counter() - t0
     with torch.random.fork_rng(devices=[]):  # the initial weights from `seed`, the global
         torch.manual_seed(seed)  # torch RNG left as the caller had it
-        net = SlotParser(cfg.hidden)
+        net = SlotParser(cfg.hidden, cfg.context)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     loss_fn = nn.CrossEntropyLoss()
     gen = torch.Generator().manual_seed(seed)
