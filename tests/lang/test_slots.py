@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from langpolicy.errors import InvalidInputError
+from langpolicy.lang.slot_words import LANDMARK_RELATIONS, LANDMARK_VALIDATION
 from langpolicy.lang.slots import (
     OTHER_COLORS,
     PARSER_WORDS,
@@ -19,7 +20,14 @@ from langpolicy.lang.slots import (
     _with_position,
     sample_reference,
 )
-from langpolicy.lang.vocabulary import COLOR_WORDS, CUP_NOUNS, HELDOUT_WORDS, QUANTITY_WORDS
+from langpolicy.lang.vocabulary import (
+    BOWL_NOUNS,
+    COLOR_WORDS,
+    CUP_NOUNS,
+    HELDOUT_WORDS,
+    QUANTITY_WORDS,
+    SIZE_WORDS,
+)
 
 
 def _has(text: str, phrase: str) -> bool:
@@ -69,8 +77,51 @@ def test_a_labelled_colour_is_named_by_one_of_its_words() -> None:
             assert any(_has(ref.text, w) for w in OTHER_COLORS.all_words), ref.text
         else:  # a colour word names, if anything, the cup being poured ("the red mug")
             every = [w for c in COLOR_WORDS.values() for w in (*c.all_words, *PARSER_WORDS[c.name])]
-            text = _without_held_cup(ref.text.lower()) if ref.subtask == "pour" else ref.text
+            text = _without_landmark(ref.text.lower())
+            text = _without_held_cup(text) if ref.subtask == "pour" else text
             assert not any(_has(text, w) for w in every), ref.text
+
+
+_RELATIONS = (*LANDMARK_RELATIONS.all_words, *LANDMARK_VALIDATION)
+
+
+def _without_landmark(text: str) -> str:
+    """The sentence without "next to the [words] <cup or bowl noun>", the other object."""
+    nouns = "|".join(re.escape(n) for n in (*CUP_NOUNS.words, *BOWL_NOUNS.words))
+    relations = "|".join(re.escape(r) for r in _RELATIONS)
+    return re.sub(rf"\b(?:{relations}) the (?:[a-z]+ ){{1,2}}?(?:{nouns})\b", "", text)
+
+
+def test_an_object_placed_by_another_keeps_its_own_slots() -> None:
+    """ "the cup next to the red bowl": about P_LANDMARK of the references that say no
+    position and exclude nothing place their object so; the other object's colour or size
+    is in the sentence, never in the labels, and held-out and validation relations stay in
+    their splits."""
+    rng = np.random.default_rng(15)
+    counts = {"train": 0, "heldout": 0, "validation": 0}
+    for i in range(2400):
+        split = ("train", "heldout", "validation")[i % 3]
+        ref = sample_reference(rng, ("pick", "pour")[i % 2], heldout=split == "heldout",
+                               validation=split == "validation")  # fmt: skip
+        text = ref.text.lower().rstrip(".!")
+        rest = _without_landmark(text)
+        if rest == text:
+            continue
+        counts[split] += 1
+        said = {"train": LANDMARK_RELATIONS.words, "heldout": LANDMARK_RELATIONS.heldout_words,
+                "validation": LANDMARK_VALIDATION}[split]  # fmt: skip
+        assert any(_has(text, r) for r in said), (split, text)
+        assert ref.labels["position"] == "none" and ref.labels["negated"] == "none"
+        for slot in ("color", "size"):
+            value = ref.labels[slot]
+            if value == "none" or value == "other":
+                continue
+            words = COLOR_WORDS[value] if slot == "color" else SIZE_WORDS[value]
+            extra = (*PARSER_WORDS.get(value, ()), *VALIDATION_WORDS.get(value, ()))
+            assert any(_has(rest, w) for w in (*words.all_words, *extra)), (slot, text)
+    # P_LANDMARK = 0.08 of the about 0.7 of references with no position and no negation
+    for split, n in counts.items():
+        assert 20 <= n <= 80, (split, n)
 
 
 def _without_held_cup(text: str) -> str:

@@ -175,3 +175,12 @@ NEGATION: Final[SynonymClass] = SynonymClass(
 """How a sentence excludes one feature's value ("the cup that is not green"): phrase
 patterns with the noun and the value's word. Held out: "except"."""
 NEGATION_VALIDATION: Final[tuple[str, ...]] = ("any {noun} apart from the {word} one",)
+
+LANDMARK_RELATIONS: Final[SynonymClass] = SynonymClass(
+    "landmark relation",
+    ("next to", "beside", "near", "close to", "in front of", "behind", "nearest to"),
+    "adjacent to",
+)
+LANDMARK_VALIDATION: Final[tuple[str, ...]] = ("alongside",)
+"""How a sentence places its object by another one ("the cup next to the red bowl"). The
+other object's words are not the object's: its colour or size fills no slot."""

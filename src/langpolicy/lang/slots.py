@@ -31,6 +31,8 @@ from langpolicy.constants import BOWL_COLORS, CUP_COLORS
 from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.lang.slot_words import (
     ANY_NOUNS,
+    LANDMARK_RELATIONS,
+    LANDMARK_VALIDATION,
     NEGATION,
     NEGATION_VALIDATION,
     OTHER_COLORS,
@@ -86,6 +88,10 @@ it instead."""
 HELD_CUP_COLOR: Final[float] = 0.5
 """In a pour sentence that names the cup being poured ("from the red mug"), the share that
 gives its colour too: the colour slot is still the bowl's."""
+P_LANDMARK: Final[float] = 0.08
+"""The share of references (that say no position and exclude nothing) that place their
+object by another ("the cup next to the red bowl"); the slots stay the object's own, so
+with two cups the robot asks which rather than taking the red one."""
 
 EXTRA_PICK: Final[tuple[Template, ...]] = tuple(
     Template(t)
@@ -269,6 +275,8 @@ def sample_reference(
     elif not pronoun and rng.random() < P_POSITION:
         labels["position"] = _draw(rng, SLOT_VALUES["position"][:-1])
         phrase = _with_position(phrase, _draw(rng, _position_words(labels["position"], split)))
+    elif not pronoun and rng.random() < P_LANDMARK:
+        phrase = f"{phrase} {_landmark(rng, subtask, split)}"
     if subtask == "pick":
         template = _draw_template(rng, (*PICK_TEMPLATES, *EXTRA_PICK))
         fills = {"verb": _draw(rng, _words(PICK_VERBS, PARSER_WORDS["pick verb"], split))}
@@ -310,6 +318,24 @@ def _held_cup(rng: np.random.Generator, split: Split) -> str:
         return noun
     color = _draw(rng, CUP_COLORS)
     return f"{_draw(rng, _words(COLOR_WORDS[color], PARSER_WORDS[color], 'train'))} {noun}"
+
+
+def _landmark(rng: np.random.Generator, subtask: str, split: Split) -> str:
+    """ "next to the red bowl": another object, of the other kind two times in three, named
+    by a colour or a size (bowls) in training words; the relation in the split's words."""
+    relations = (
+        LANDMARK_VALIDATION if split == "validation" else _words(LANDMARK_RELATIONS, (), split)
+    )
+    own = "cup" if subtask == "pick" else "bowl"
+    kind = own if rng.random() < 1 / 3 else ("bowl" if own == "cup" else "cup")
+    noun = _draw(rng, (CUP_NOUNS if kind == "cup" else BOWL_NOUNS).words)
+    colors = CUP_COLORS if kind == "cup" else BOWL_COLORS
+    if kind == "bowl" and rng.random() < 0.3:
+        word = _draw(rng, SIZE_WORDS[_draw(rng, tuple(SIZE_WORDS))].words)
+    else:
+        color = _draw(rng, colors)
+        word = _draw(rng, _words(COLOR_WORDS[color], PARSER_WORDS[color], "train"))
+    return f"{_draw(rng, relations)} the {word} {noun}"
 
 
 def _position_words(value: str, split: Split) -> tuple[str, ...]:
