@@ -305,10 +305,14 @@ P_POSITION: Final[float] = 0.2
 """The share of references that say where their object stands."""
 
 
+def _phrasings(cls: SynonymClass, validation: tuple[str, ...], split: Split) -> tuple[str, ...]:
+    """A phrase class in the split's words: its validation phrasings, or its training or
+    held-out ones."""
+    return validation if split == "validation" else _words(cls, (), split)
+
+
 def _negation_patterns(split: Split) -> tuple[str, ...]:
-    if split == "validation":
-        return NEGATION_VALIDATION
-    return _words(NEGATION, (), split)
+    return _phrasings(NEGATION, NEGATION_VALIDATION, split)
 
 
 def _held_cup(rng: np.random.Generator, split: Split) -> str:
@@ -316,32 +320,32 @@ def _held_cup(rng: np.random.Generator, split: Split) -> str:
     noun = _draw(rng, _words(CUP_NOUNS, (), split))
     if rng.random() >= HELD_CUP_COLOR:
         return noun
-    color = _draw(rng, CUP_COLORS)
-    return f"{_draw(rng, _words(COLOR_WORDS[color], PARSER_WORDS[color], 'train'))} {noun}"
+    return f"{_color_word(rng, CUP_COLORS)} {noun}"
+
+
+def _color_word(rng: np.random.Generator, colors: tuple[str, ...]) -> str:
+    """A colour drawn from `colors`, said in training words: the colour of an object that
+    is not the sentence's (the cup being poured, a neighbour), so no slot's split applies."""
+    color = _draw(rng, colors)
+    return _draw(rng, _words(COLOR_WORDS[color], PARSER_WORDS[color], "train"))
 
 
 def _landmark(rng: np.random.Generator, subtask: str, split: Split) -> str:
     """ "next to the red bowl": another object, of the other kind two times in three, named
     by a colour or a size (bowls) in training words; the relation in the split's words."""
-    relations = (
-        LANDMARK_VALIDATION if split == "validation" else _words(LANDMARK_RELATIONS, (), split)
-    )
+    relations = _phrasings(LANDMARK_RELATIONS, LANDMARK_VALIDATION, split)
     own = "cup" if subtask == "pick" else "bowl"
     kind = own if rng.random() < 1 / 3 else ("bowl" if own == "cup" else "cup")
     noun = _draw(rng, (CUP_NOUNS if kind == "cup" else BOWL_NOUNS).words)
-    colors = CUP_COLORS if kind == "cup" else BOWL_COLORS
     if kind == "bowl" and rng.random() < 0.3:
         word = _draw(rng, SIZE_WORDS[_draw(rng, tuple(SIZE_WORDS))].words)
     else:
-        color = _draw(rng, colors)
-        word = _draw(rng, _words(COLOR_WORDS[color], PARSER_WORDS[color], "train"))
+        word = _color_word(rng, CUP_COLORS if kind == "cup" else BOWL_COLORS)
     return f"{_draw(rng, relations)} the {word} {noun}"
 
 
 def _position_words(value: str, split: Split) -> tuple[str, ...]:
-    if split == "validation":
-        return POSITION_VALIDATION[value]
-    return _words(POSITION_WORDS[value], (), split)
+    return _phrasings(POSITION_WORDS[value], POSITION_VALIDATION[value], split)
 
 
 def _with_position(phrase: str, words: str) -> str:
