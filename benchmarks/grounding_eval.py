@@ -15,7 +15,11 @@ the grounder:
   object standing there (left to right in the image);
 - negated: "pick up the cup that is not red" (`lang.slots.NEGATION`, its held-out phrasing
   "except" unless `--training-words`) where excluding one value leaves one seen object of
-  the kind; right when grounded "ok" to it.
+  the kind; right when grounded "ok" to it;
+- object: "pick up the candle" / "pour some into the red tray", a thing that is neither a
+  cup nor a bowl (`lang.slot_words.OTHER_NOUNS`, its held-out nouns unless
+  `--training-words`), half the time with the colour of a seen object of the kind;
+  detected when grounded "no_match" (`object_detected`, apart from `no_match_detected`).
 `ground_ms` times the detector's inference on the image + parsing + matching per
 sentence, on one thread (the render, and the simulator's truth that names the ids, are
 not timed).
@@ -39,7 +43,7 @@ from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, generated_descriptions
 from langpolicy.grounding.parser import load_grounder
 from langpolicy.grounding.resolve import ground, seen_from_slots
 from langpolicy.lang.describe import describe_ambiguous, describe_no_match
-from langpolicy.lang.slot_words import NEGATION, POSITION_WORDS
+from langpolicy.lang.slot_words import NEGATION, OTHER_NOUNS, POSITION_WORDS
 from langpolicy.provenance import cpu_model, stamped
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene
@@ -111,6 +115,23 @@ def _negated_cases(slots: Any, heldout: bool, rng: np.random.Generator) -> list[
     return cases
 
 
+def _object_cases(slots: Any, heldout: bool, rng: np.random.Generator) -> list[dict[str, Any]]:
+    """ "pick up the candle", "pour some into the red tray": a noun for something no tabletop
+    holds, half the time with the colour of a seen object of the sub-task's kind, so the
+    colour alone would fit."""
+    seen = seen_from_slots(slots.ids, slots.features, slots.mask)
+    nouns = OTHER_NOUNS.heldout_words if heldout else OTHER_NOUNS.words
+    cases = []
+    for subtask, kind in (("pick", "cup"), ("pour", "bowl")):
+        noun = nouns[int(rng.integers(len(nouns)))]
+        colors = sorted({str(o.cls.color) for o in seen if o.cls.kind == kind})
+        if colors and rng.random() < 0.5:
+            noun = f"{colors[int(rng.integers(len(colors)))]} {noun}"
+        text = f"pick up the {noun}" if subtask == "pick" else f"pour some into the {noun}"
+        cases.append({"case": "object", "subtask": subtask, "text": text})
+    return cases
+
+
 def run(
     scenes: int, perception_name: str, heldout: bool, grounder_path: str | None, start: int
 ) -> dict:
@@ -129,7 +150,8 @@ def run(
         detector = getattr(perception, "detector", None)
         spatial = _spatial_cases(slots, heldout, np.random.default_rng([seed, 78]))
         negated = _negated_cases(slots, heldout, np.random.default_rng([seed, 79]))
-        for case in [*_cases(scene, heldout), *spatial, *negated]:
+        objects = _object_cases(slots, heldout, np.random.default_rng([seed, 80]))
+        for case in [*_cases(scene, heldout), *spatial, *negated, *objects]:
             t0 = time.perf_counter()
             if detector is not None:
                 detector.detect(image)
@@ -153,13 +175,15 @@ def _detected(rows: list[dict[str, Any]], case: str) -> float:
 def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
     valid = [r for r in rows if r["case"] == "valid"]
     pours = [r for r in valid if r["subtask"] == "pour"]
+    objects = [r for r in rows if r["case"] == "object"]
     out: dict[str, Any] = {
         "n": {
             c: sum(r["case"] == c for r in rows)
-            for c in ("valid", "no_match", "ambiguous", "spatial", "negated")
+            for c in ("valid", "no_match", "ambiguous", "spatial", "negated", "object")
         },
         "no_match_detected": _detected(rows, "no_match"),
         "ambiguous_detected": _detected(rows, "ambiguous"),
+        "object_detected": _share([r["status"] == "no_match" for r in objects]),
         "false_refusal": _share([r["status"] != "ok" for r in valid]),
         "valid_right": _share([r["status"] == "ok" and r["target"] == r["expect"] for r in valid]),
         "quantity_right": _share([r["quantity_read"] == r["quantity"] for r in pours]),
@@ -190,6 +214,8 @@ def _right(r: dict[str, Any]) -> bool:
         amount = r["case"] != "valid" or r["subtask"] != "pour"
         amount = amount or r["quantity_read"] == r["quantity"]
         return r["status"] == "ok" and r["target"] == r["expect"] and amount
+    if r["case"] == "object":
+        return r["status"] == "no_match"
     return r["status"] == r["case"]
 
 
@@ -210,14 +236,15 @@ def main() -> None:
     result = run(args.scenes, args.perception, not args.training_words, args.grounder, start)
     result["config"] = {**vars(args), "cpu": cpu_model(), "torch_threads": 1,
                         "wall_s": round(time.perf_counter() - t0, 1)}  # fmt: skip
-    keys = ("no_match_detected", "ambiguous_detected", "false_refusal", "valid_right",
-            "quantity_right", "spatial_right", "negated_right", "ground_ms")  # fmt: skip
+    keys = ("no_match_detected", "ambiguous_detected", "object_detected", "false_refusal",
+            "valid_right", "quantity_right", "spatial_right", "negated_right",
+            "ground_ms")  # fmt: skip
     print(f"{'split':<10}{'n valid':>8}{'n no-match':>11}{'n ambig.':>9}{'n spatial':>10}"
-          f"{'n negated':>10}")  # fmt: skip
+          f"{'n negated':>10}{'n object':>9}")  # fmt: skip
     n = result["n"]
     print(f"{'held-out' if not args.training_words else 'training':<10}"
           f"{n['valid']:>8}{n['no_match']:>11}{n['ambiguous']:>9}{n['spatial']:>10}"
-          f"{n['negated']:>10}")  # fmt: skip
+          f"{n['negated']:>10}{n['object']:>9}")  # fmt: skip
     for sub in ("pick", "pour"):
         print(f"  {sub}: no-match {result[f'no_match_detected_{sub}']:.3f}, ambiguous "
               f"{result[f'ambiguous_detected_{sub}']:.3f}, false refusal "

@@ -31,7 +31,8 @@ from langpolicy.lang.vocabulary import (
 
 
 def _has(text: str, phrase: str) -> bool:
-    return f" {phrase} " in f" {text.lower().rstrip('.!')} "
+    """`phrase` as whole words of `text`, whatever punctuation stands beside it."""
+    return re.search(rf"(?<![\w']){re.escape(phrase)}(?![\w'])", text.lower()) is not None
 
 
 def test_labels_are_slot_values_and_pick_sentences_say_no_quantity() -> None:
@@ -245,5 +246,7 @@ def test_the_only_negations_in_training_sentences_are_labelled_or_of_the_amount(
         ref = sample_reference(rng, ("pick", "pour")[i % 2])
         if _has(ref.text, "not") and ref.labels["negated"] == "none":
             amounts = ("not all of it", "not everything", "not the whole thing", "not all,",
-                       "not all", "do not empty", "do not keep any")  # fmt: skip
+                       "not all", "do not empty", "do not keep any", "not too much",
+                       "do not overdo it")  # fmt: skip
             assert any(_has(ref.text, a) for a in amounts), ref.text
+            assert ref.labels["quantity"] in ("some", "all"), ref.text

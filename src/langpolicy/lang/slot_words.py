@@ -19,10 +19,25 @@ OTHER_COLORS: Final[SynonymClass] = SynonymClass(
 colour term beyond them."""
 OTHER_NOUNS: Final[SynonymClass] = SynonymClass(
     "other object",
-    ("bottle", "spoon", "fork", "knife", "book", "phone", "banana", "apple", "block", "box"),
+    (
+        # kitchen and table things that hold nothing to pour into
+        "bottle", "spoon", "fork", "knife", "plate", "napkin", "chopsticks", "lid", "jar",
+        "vase", "sink",
+        # food
+        "banana", "apple", "bread", "egg", "cookie", "carrot", "potato", "pear", "grape",
+        # everyday objects
+        "book", "phone", "block", "box", "towel", "ball", "toy", "brick", "pencil", "marker",
+        "scissors", "keys", "hammer", "screwdriver", "wrench", "laptop", "keyboard", "mouse",
+        "cable", "bag", "hat", "shoe", "glove", "lamp", "clock", "plant", "flower", "coin",
+        "card", "paper", "toothbrush", "battery",
+    ),
     "sponge",
-)
-"""Things that are neither a cup nor a bowl."""
+    ("candle", "stapler", "tray", "ladle"),
+)  # fmt: skip
+"""Things that are neither a cup nor a bowl, many of them, so that the parser learns what
+MiniLM says of a noun rather than a short list: "pick up the plate" names nothing on the
+table. Left out on purpose: nouns people might use for a cup or a bowl (pot, pan, jug,
+bucket) and words with another use in commands ("can", "table")."""
 ANY_NOUNS: Final[tuple[str, ...]] = ("one", "thing", "object", "item")
 """Nouns that leave the kind open ("the red one")."""
 
@@ -62,6 +77,9 @@ PARSER_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
             "not the whole thing",
             "some but not all",
             "some, not all,",
+            "most of it",
+            "almost all of it",
+            "nearly everything",
         ),
         "all": (
             "it all",
@@ -76,6 +94,11 @@ PARSER_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
             "all of the beads",
             "everything in it",
             "everything, leaving nothing",
+            "the rest",
+            "the rest of it",
+            "the remainder",
+            "whatever is left",
+            "all that is left",
         ),
     }
 )
@@ -84,13 +107,13 @@ VALIDATION_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
     {
         "cup noun": ("goblet", "flask"),
         "bowl noun": ("pot", "trough"),
-        "other object": ("pen", "cloth"),
+        "other object": ("pen", "cloth", "saucer", "remote"),
         "large": ("massive", "oversized"),
         "small": ("wee", "undersized"),
         "round": ("oval", "ring shaped"),
         "square": ("cubic", "box shaped"),
         "some": ("a smidgen", "a drop", "a tad"),
-        "all": ("the total contents", "every drop", "the whole amount"),
+        "all": ("the total contents", "every drop", "the whole amount", "what remains"),
     }
 )
 """Words for selecting a parser, by synonym-class or value name: never in its training

@@ -139,11 +139,15 @@ EXTRA_POUR_SOME: Final[tuple[Template, ...]] = tuple(
         "{verb} into {bowl_phrase} but do not empty the {cup_noun}",
         "{verb} into {bowl_phrase} but don't empty it",
         "{verb} into {bowl_phrase} without emptying the {cup_noun}",
+        "{verb} {quantity} into {bowl_phrase}, not too much",
+        "{verb} {quantity} into {bowl_phrase} but not too much",
+        "{verb} into {bowl_phrase}, but not too much",
+        "{verb} into {bowl_phrase} and do not overdo it",
     )
 )
-"""Structures whose words say "some" only in a clause after the bowl ("pour into the red
-bowl and keep the rest"): the amount is the clause's, and its "not" negates the amount,
-not a feature of the bowl."""
+"""Structures whose words say "some" in a clause after the bowl ("pour into the red bowl
+and keep the rest", "pour a little into the red bowl, not too much"): the amount is the
+clause's, and its "not" negates the amount, not a feature of the bowl."""
 NO_AMOUNT_POUR: Final[tuple[Template, ...]] = tuple(
     Template(t)
     for t in (
