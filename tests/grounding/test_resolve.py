@@ -237,6 +237,7 @@ def test_the_json_answer_holds_every_field_rounded_to_four_places() -> None:
         "choices": [{"id": c, "phrase": p} for c, p in g.choices],
         "slots": {"kind": "cup", "color": "none", "size": "none", "shape": "none",
                   "quantity": "none", "position": "none", "negated": "none"},
+        "corrections": [],
     }  # fmt: skip
     assert g.to_json()["attention"] == {}
     assert g.belief is b and g.ok is False

@@ -36,7 +36,8 @@ from torch import nn
 from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.grounding.colors import tabletop_colors
 from langpolicy.grounding.lexicon import Lexicon, LexiconReading
-from langpolicy.lang.encoders import MINILM_DIM, minilm_token_states
+from langpolicy.grounding.spelling import Correction, Speller
+from langpolicy.lang.encoders import MINILM_DIM, minilm_knows_word, minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS
 from langpolicy.lang.tokenize import check_sentence, tokenize
 from langpolicy.shipped import SHIPPED_GROUNDER
@@ -79,6 +80,9 @@ class SlotBelief:
     """The word the kind slot attended to is outside the parser's vocabulary ("vessel"):
     its cup-or-bowl reading is a guess, which `grounding.resolve.fit` does not hold
     against an object of either kind."""
+    corrections: tuple[Correction, ...] = ()
+    """Typing slips read as known words before parsing ("gren" as "green",
+    `grounding.spelling`); `text` stays as it was typed."""
 
     def value(self, slot: str) -> str:
         """The most probable value of `slot`."""
@@ -186,6 +190,7 @@ class Grounder:
         info: Mapping[str, Any] | None = None,
         vocabulary: frozenset[str] = frozenset(),
         lexicon: Lexicon | None = None,
+        speller: Speller | None = None,
     ) -> None:
         self.net = net.eval()
         self.info = dict(info or {})
@@ -194,6 +199,8 @@ class Grounder:
         by how the colour looks (`grounding.colors`), a size or shape word by the known
         word it lies nearest to (`lexicon`), not by the parser."""
         self.lexicon = lexicon if lexicon is not None else Lexicon(vocabulary)
+        self.speller = speller if speller is not None else Speller(vocabulary, minilm_knows_word)
+        """Typing slips, read as the one known word they are a slip from before parsing."""
 
     def parse(self, text: str) -> SlotBelief:
         """Read one sentence. A sentence with no word the tokenizer keeps is refused."""
@@ -202,6 +209,9 @@ class Grounder:
     def parse_batch(self, texts: Sequence[str]) -> list[SlotBelief]:
         for text in texts:
             check_sentence(text)
+        typed = list(texts)
+        read = [self.speller.correct(t) for t in typed]
+        texts = [fixed for fixed, _ in read]
         states, mask = minilm_token_states(texts, ENCODER_LAYER)
         with torch.no_grad():
             logits, alpha = self.net(torch.from_numpy(states), torch.from_numpy(mask))
@@ -224,7 +234,11 @@ class Grounder:
                 p[r.slot] = {v: float(v == r.value) for v in SLOT_VALUES[r.slot]}
                 words[r.slot] = r.word
             unknown_noun = bool(self.vocabulary) and words["kind"] not in self.vocabulary
-            out.append(SlotBelief(text, p, words, name, values, tuple(readings), unknown_noun))
+            out.append(
+                SlotBelief(
+                    typed[i], p, words, name, values, tuple(readings), unknown_noun, read[i][1]
+                )
+            )
         return out
 
     def _unknown_features(self, text: str, color_name: str | None) -> list[LexiconReading]:

@@ -115,6 +115,10 @@ class Grounding:
             "fits": {k: round(v, 4) for k, v in self.fits.items()},
             "choices": [{"id": i, "phrase": p} for i, p in self.choices],
             "slots": self.belief.to_json()["slots"] if self.belief else None,
+            "corrections": [
+                {"word": c.word, "reading": c.reading}
+                for c in (self.belief.corrections if self.belief else ())
+            ],
         }
 
 

@@ -96,6 +96,13 @@ def minilm_word_vectors(words: Sequence[str], batch_size: int = 256, layer: int 
     return out
 
 
+def minilm_knows_word(word: str) -> bool:
+    """Whether MiniLM's WordPiece vocabulary holds `word` (lower-cased) as one whole token: a
+    word of its own, not a typing slip (`grounding.spelling`)."""
+    tokenizer, _ = _minilm()
+    return word.lower() in tokenizer.vocab
+
+
 def minilm_token_states(texts: Sequence[str], layer: int = 6) -> tuple[np.ndarray, np.ndarray]:
     """MiniLM's output of transformer layer `layer` (1..6) for every token, in context.
 
