@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Final
 
@@ -36,6 +36,7 @@ from torch import nn
 from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.grounding.colors import tabletop_colors
 from langpolicy.grounding.lexicon import Lexicon, LexiconReading
+from langpolicy.grounding.ordinal import rank_said
 from langpolicy.grounding.spelling import Correction, Speller
 from langpolicy.lang.encoders import MINILM_DIM, minilm_knows_word, minilm_token_states
 from langpolicy.lang.slots import SLOT_VALUES, SLOTS
@@ -83,6 +84,9 @@ class SlotBelief:
     corrections: tuple[Correction, ...] = ()
     """Typing slips read as known words before parsing ("gren" as "green",
     `grounding.spelling`); `text` stays as it was typed."""
+    rank: int = 1
+    """The place counted from the side the position slot names ("the second bowl from the
+    left": 2; `grounding.ordinal`); 1 when the sentence counts nothing."""
 
     def value(self, slot: str) -> str:
         """The most probable value of `slot`."""
@@ -234,11 +238,8 @@ class Grounder:
                 p[r.slot] = {v: float(v == r.value) for v in SLOT_VALUES[r.slot]}
                 words[r.slot] = r.word
             unknown_noun = bool(self.vocabulary) and words["kind"] not in self.vocabulary
-            out.append(
-                SlotBelief(
-                    typed[i], p, words, name, values, tuple(readings), unknown_noun, read[i][1]
-                )
-            )
+            belief = SlotBelief(typed[i], p, words, name, values, tuple(readings), unknown_noun)
+            out.append(replace(belief, corrections=read[i][1], rank=rank_said(text)))
         return out
 
     def _unknown_features(self, text: str, color_name: str | None) -> list[LexiconReading]:

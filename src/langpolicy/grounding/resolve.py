@@ -31,6 +31,7 @@ from typing import Any, Final
 import numpy as np
 
 from langpolicy.errors import InvalidInputError, unknown
+from langpolicy.grounding.ordinal import ORDINAL_NAMES
 from langpolicy.grounding.parser import SlotBelief
 from langpolicy.lang.describe import FEATURES, minimal_features
 from langpolicy.lang.slots import SUBTASKS
@@ -204,20 +205,26 @@ def with_position(
     """The fits times the agreement of the position slot. Position is relative to the
     objects the rest of the sentence fits (fit >= WINNER_FLOOR), ordered left to right in
     the camera image: "left" agrees with the leftmost of them, "right" with the rightmost,
-    "middle" with any between the two (so with none of two):
+    "middle" with any between the two (so with none of two); a sentence that counts k from
+    a side ("the second bowl from the left", `SlotBelief.rank`) agrees with the k-th from
+    it, and with none when fewer than k stand there:
 
-        P(position agrees | o) = p_none + p_left [o first] + p_right [o last]
-                                 + p_middle [o neither]        (`mine` sorted by x)
+        P(position agrees | o) = p_none + p_left [o k-th from the left]
+                                 + p_right [o k-th from the right]
+                                 + p_middle [o neither first nor last]   (`mine` sorted by x)
     """
     p = belief.probs["position"]
     if p["none"] >= 1.0:
         return fits
+    k = belief.rank
     out = {}
     for s in mine:
         rivals = [r.id for r in mine if r.id == s.id or fits[r.id] >= WINNER_FLOOR]
-        first, last = rivals[0] == s.id, rivals[-1] == s.id
-        agree = p["none"] + p["left"] * first + p["right"] * last
-        out[s.id] = fits[s.id] * (agree + p["middle"] * (not first and not last))
+        i = rivals.index(s.id)
+        from_left, from_right = i == k - 1, len(rivals) - i == k
+        agree = p["none"] + p["left"] * from_left + p["right"] * from_right
+        middle = 0 < i < len(rivals) - 1
+        out[s.id] = fits[s.id] * (agree + p["middle"] * middle)
     return out
 
 
@@ -290,7 +297,10 @@ def _asked(belief: SlotBelief, kind: str) -> str:
         noun = belief.words["kind"]
     elif noun == "none":
         noun = kind
-    where = POSITION_PHRASE.get(belief.value("position"))
+    side = belief.value("position")
+    where = POSITION_PHRASE.get(side)
+    if where and belief.rank > 1 and side in ("left", "right"):  # "third cup from the left"
+        words, where = [ORDINAL_NAMES[belief.rank], *words], f"from the {side}"
     phrase = " ".join([*words, noun, *([where] if where else [])])
     return phrase if excluded == "none" else f"{phrase} that is not {excluded}"
 
