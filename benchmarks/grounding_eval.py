@@ -205,6 +205,7 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
         vs = [r for r in valid if r["subtask"] == sub]
         out[f"false_refusal_{sub}"] = _share([r["status"] != "ok" for r in vs])
     out["errors"] = [r for r in rows if not _right(r)][:200]
+    out["rows"] = rows
     return out
 
 
@@ -229,6 +230,9 @@ def main() -> None:
         "--validation", action="store_true", help="validation scenes (from 900,000): choosing"
     )
     parser.add_argument("--out", default="benchmarks/results/grounding_eval.json")
+    parser.add_argument(
+        "--rows", default=None, help="also write every sentence's grounding here (JSON lines)"
+    )
     args = parser.parse_args()
     start = VALIDATION_SEED_START if args.validation else TEST_SEED_START
     torch.set_num_threads(1)
@@ -249,6 +253,9 @@ def main() -> None:
         print(f"  {sub}: no-match {result[f'no_match_detected_{sub}']:.3f}, ambiguous "
               f"{result[f'ambiguous_detected_{sub}']:.3f}, false refusal "
               f"{result[f'false_refusal_{sub}']:.3f}")  # fmt: skip
+    rows = result.pop("rows")
+    if args.rows:
+        Path(args.rows).write_text("".join(json.dumps(r) + "\n" for r in rows))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(stamped(result), indent=2))
