@@ -18,7 +18,8 @@ the grounder:
   the kind; right when grounded "ok" to it;
 - object: "pick up the candle" / "pour some into the red tray", a thing that is neither a
   cup nor a bowl (`lang.slot_words.OTHER_NOUNS`, its held-out nouns unless
-  `--training-words`), half the time with the colour of a seen object of the kind;
+  `--training-words`; with `--validation` its validation nouns), half the time with the
+  colour of a seen object of the kind;
   detected when grounded "no_match" (`object_detected`, apart from `no_match_detected`).
 `ground_ms` times the detector's inference on the image + parsing + matching per
 sentence, on one thread (the render, and the simulator's truth that names the ids, are
@@ -43,7 +44,7 @@ from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, generated_descriptions
 from langpolicy.grounding.parser import load_grounder
 from langpolicy.grounding.resolve import ground, seen_from_slots
 from langpolicy.lang.describe import describe_ambiguous, describe_no_match
-from langpolicy.lang.slot_words import NEGATION, OTHER_NOUNS, POSITION_WORDS
+from langpolicy.lang.slot_words import NEGATION, OTHER_NOUNS, POSITION_WORDS, VALIDATION_WORDS
 from langpolicy.provenance import cpu_model, stamped
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene
@@ -115,12 +116,13 @@ def _negated_cases(slots: Any, heldout: bool, rng: np.random.Generator) -> list[
     return cases
 
 
-def _object_cases(slots: Any, heldout: bool, rng: np.random.Generator) -> list[dict[str, Any]]:
+def _object_cases(
+    slots: Any, nouns: tuple[str, ...], rng: np.random.Generator
+) -> list[dict[str, Any]]:
     """ "pick up the candle", "pour some into the red tray": a noun for something no tabletop
     holds, half the time with the colour of a seen object of the sub-task's kind, so the
     colour alone would fit."""
     seen = seen_from_slots(slots.ids, slots.features, slots.mask)
-    nouns = OTHER_NOUNS.heldout_words if heldout else OTHER_NOUNS.words
     cases = []
     for subtask, kind in (("pick", "cup"), ("pour", "bowl")):
         noun = nouns[int(rng.integers(len(nouns)))]
@@ -137,6 +139,10 @@ def run(
 ) -> dict:
     grounder = load_grounder(grounder_path)
     env = TabletopEnv(render_mode=None)
+    # choosing on validation scenes uses the validation nouns, never the held-out ones
+    nouns = OTHER_NOUNS.heldout_words if heldout else OTHER_NOUNS.words
+    if start == VALIDATION_SEED_START and heldout:
+        nouns = VALIDATION_WORDS["other object"]
     rows: list[dict[str, Any]] = []
     times: list[float] = []
     for seed in range(start, start + scenes):
@@ -150,7 +156,7 @@ def run(
         detector = getattr(perception, "detector", None)
         spatial = _spatial_cases(slots, heldout, np.random.default_rng([seed, 78]))
         negated = _negated_cases(slots, heldout, np.random.default_rng([seed, 79]))
-        objects = _object_cases(slots, heldout, np.random.default_rng([seed, 80]))
+        objects = _object_cases(slots, nouns, np.random.default_rng([seed, 80]))
         for case in [*_cases(scene, heldout), *spatial, *negated, *objects]:
             t0 = time.perf_counter()
             if detector is not None:

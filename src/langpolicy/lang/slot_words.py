@@ -36,8 +36,10 @@ OTHER_NOUNS: Final[SynonymClass] = SynonymClass(
 )  # fmt: skip
 """Things that are neither a cup nor a bowl, many of them, so that the parser learns what
 MiniLM says of a noun rather than a short list: "pick up the plate" names nothing on the
-table. Left out on purpose: nouns people might use for a cup or a bowl (pot, pan, jug,
-bucket) and words with another use in commands ("can", "table")."""
+table. Nouns people might use for the cup (a jug, a pitcher) or a bowl (a pan, a bucket)
+are the parser's cup and bowl words instead (`PARSER_WORDS`), so that a noun the parser
+never saw is not taken for another object merely because most nouns it knows are; left out:
+words with another use in commands ("can", "table")."""
 ANY_NOUNS: Final[tuple[str, ...]] = ("one", "thing", "object", "item")
 """Nouns that leave the kind open ("the red one")."""
 
@@ -45,8 +47,34 @@ PARSER_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
     {
         "pick verb": ("pick up", "hold", "carry", "nab", "lift up"),
         "pour verb": ("put", "tip out", "pour out", "let fall"),
-        "cup": ("coffee cup", "drinking glass", "cups"),
-        "bowl": ("bin", "receptacle", "bowls"),
+        "cup": (
+            "coffee cup",
+            "drinking glass",
+            "cups",
+            "jug",
+            "pitcher",
+            "carafe",
+            "tankard",
+            "stein",
+            "chalice",
+            "canteen",
+            "thermos",
+            "coffee mug",
+        ),
+        "bowl": (
+            "bin",
+            "receptacle",
+            "bowls",
+            "pan",
+            "bucket",
+            "pail",
+            "crock",
+            "tureen",
+            "saucepan",
+            "mixing bowl",
+            "serving dish",
+            "soup bowl",
+        ),
         "red": ("reddish", "red colored", "bright red", "dark red", "tomato", "blood red"),
         "green": ("greenish", "green colored", "dark green", "forest green", "mint", "grass green"),
         "blue": ("bluish", "blue colored", "light blue", "sky blue", "dark blue", "royal blue"),
@@ -80,6 +108,10 @@ PARSER_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
             "most of it",
             "almost all of it",
             "nearly everything",
+            "a third",
+            "a quarter",
+            "one third",
+            "a fifth",
         ),
         "all": (
             "it all",
