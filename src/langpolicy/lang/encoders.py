@@ -99,8 +99,14 @@ def minilm_word_vectors(words: Sequence[str], batch_size: int = 256, layer: int 
 def minilm_knows_word(word: str) -> bool:
     """Whether MiniLM's WordPiece vocabulary holds `word` (lower-cased) as one whole token: a
     word of its own, not a typing slip (`grounding.spelling`)."""
+    return word.lower() in _minilm_vocabulary()
+
+
+@functools.cache
+def _minilm_vocabulary() -> frozenset[str]:
+    # the tokenizer builds its 30,522-entry vocabulary dict anew on every `.vocab` read
     tokenizer, _ = _minilm()
-    return word.lower() in tokenizer.vocab
+    return frozenset(tokenizer.get_vocab())
 
 
 def minilm_token_states(texts: Sequence[str], layer: int = 6) -> tuple[np.ndarray, np.ndarray]:

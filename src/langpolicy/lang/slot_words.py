@@ -19,27 +19,14 @@ OTHER_COLORS: Final[SynonymClass] = SynonymClass(
 colour term beyond them."""
 OTHER_NOUNS: Final[SynonymClass] = SynonymClass(
     "other object",
-    (
-        # kitchen and table things that hold nothing to pour into
-        "bottle", "spoon", "fork", "knife", "plate", "napkin", "chopsticks", "lid", "jar",
-        "vase", "sink",
-        # food
-        "banana", "apple", "bread", "egg", "cookie", "carrot", "potato", "pear", "grape",
-        # everyday objects
-        "book", "phone", "block", "box", "towel", "ball", "toy", "brick", "pencil", "marker",
-        "scissors", "keys", "hammer", "screwdriver", "wrench", "laptop", "keyboard", "mouse",
-        "cable", "bag", "hat", "shoe", "glove", "lamp", "clock", "plant", "flower", "coin",
-        "card", "paper", "toothbrush", "battery",
-    ),
+    ("bottle", "spoon", "fork", "knife", "book", "phone", "banana", "apple", "block", "box"),
     "sponge",
     ("candle", "stapler", "tray", "ladle"),
-)  # fmt: skip
-"""Things that are neither a cup nor a bowl, many of them, so that the parser learns what
-MiniLM says of a noun rather than a short list: "pick up the plate" names nothing on the
-table. Nouns people might use for the cup (a jug, a pitcher) or a bowl (a pan, a bucket)
-are the parser's cup and bowl words instead (`PARSER_WORDS`), so that a noun the parser
-never saw is not taken for another object merely because most nouns it knows are; left out:
-words with another use in commands ("can", "table")."""
+)
+"""Things that are neither a cup nor a bowl. A longer list (52 nouns, 2026-12-22) taught the
+parser to refuse "the plate", but also to take the held-out bowl noun "vessel" for another
+object (docs/grounding.md, "Things that are neither a cup nor a bowl"), so the list stays
+short and the held-out nouns measure what the parser makes of new ones."""
 ANY_NOUNS: Final[tuple[str, ...]] = ("one", "thing", "object", "item")
 """Nouns that leave the kind open ("the red one")."""
 
@@ -47,34 +34,8 @@ PARSER_WORDS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
     {
         "pick verb": ("pick up", "hold", "carry", "nab", "lift up"),
         "pour verb": ("put", "tip out", "pour out", "let fall"),
-        "cup": (
-            "coffee cup",
-            "drinking glass",
-            "cups",
-            "jug",
-            "pitcher",
-            "carafe",
-            "tankard",
-            "stein",
-            "chalice",
-            "canteen",
-            "thermos",
-            "coffee mug",
-        ),
-        "bowl": (
-            "bin",
-            "receptacle",
-            "bowls",
-            "pan",
-            "bucket",
-            "pail",
-            "crock",
-            "tureen",
-            "saucepan",
-            "mixing bowl",
-            "serving dish",
-            "soup bowl",
-        ),
+        "cup": ("coffee cup", "drinking glass", "cups"),
+        "bowl": ("bin", "receptacle", "bowls"),
         "red": ("reddish", "red colored", "bright red", "dark red", "tomato", "blood red"),
         "green": ("greenish", "green colored", "dark green", "forest green", "mint", "grass green"),
         "blue": ("bluish", "blue colored", "light blue", "sky blue", "dark blue", "royal blue"),
