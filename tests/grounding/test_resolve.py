@@ -21,6 +21,7 @@ from langpolicy.grounding.resolve import (
     seen_from_slots,
     with_position,
 )
+from langpolicy.grounding.spelling import Correction
 from langpolicy.lang.slots import SLOT_VALUES
 from langpolicy.sim.objects import object_class
 
@@ -389,3 +390,14 @@ def test_a_count_past_the_objects_there_fits_none_and_says_it() -> None:
     g = ground(replace(belief(kind="cup", color="red", position="left"), rank=2), "pick",
                THREE_CUPS)  # fmt: skip
     assert g.status == "no_match"
+
+
+def test_a_typing_slip_read_is_said_before_the_message() -> None:
+    b = belief("grab the grene cup", kind="cup", color="green")
+    plain = ground(b, "pick", xs(("cup-red", 0.2), ("cup-green", 0.6)))
+    read = ground(replace(b, corrections=(Correction("grene", "green"),)), "pick",
+                  xs(("cup-red", 0.2), ("cup-green", 0.6)))  # fmt: skip
+    assert plain.message == "Picking up the green cup."
+    assert read.message == 'Reading "grene" as "green". Picking up the green cup.'
+    assert (read.status, read.target) == (plain.status, plain.target)
+    assert read.to_json()["corrections"] == [{"word": "grene", "reading": "green"}]

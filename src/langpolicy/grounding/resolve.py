@@ -25,7 +25,7 @@ Where an object stands ("the cup on the left") is relative to the others the sen
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Final
 
 import numpy as np
@@ -167,7 +167,16 @@ def fit(belief: SlotBelief, cls: ObjectClass) -> float:
 
 
 def ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
-    """Resolve a parsed sentence against the seen objects for `subtask` ("pick"/"pour")."""
+    """Resolve a parsed sentence against the seen objects for `subtask` ("pick"/"pour"); a
+    typing slip that was read as a known word is said first ('Reading "grene" as "green".')."""
+    g = _ground(belief, subtask, seen)
+    if not belief.corrections:
+        return g
+    said = ", ".join(f'"{c.word}" as "{c.reading}"' for c in belief.corrections)
+    return replace(g, message=f"Reading {said}. {g.message}")
+
+
+def _ground(belief: SlotBelief, subtask: str, seen: Sequence[Seen]) -> Grounding:
     if subtask not in SUBTASKS:
         raise unknown("sub-task", subtask, SUBTASKS)
     kind = KIND_OF[subtask]
