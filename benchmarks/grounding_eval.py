@@ -237,7 +237,7 @@ def main() -> None:
     )
     parser.add_argument("--out", default="benchmarks/results/grounding_eval.json")
     parser.add_argument(
-        "--rows", default=None, help="also write every sentence's grounding here (JSON lines)"
+        "--rows", default=None, help="also write every sentence's grounding here (JSON)"
     )
     args = parser.parse_args()
     start = VALIDATION_SEED_START if args.validation else TEST_SEED_START
@@ -261,7 +261,7 @@ def main() -> None:
               f"{result[f'false_refusal_{sub}']:.3f}")  # fmt: skip
     rows = result.pop("rows")
     if args.rows:
-        Path(args.rows).write_text("".join(json.dumps(r) + "\n" for r in rows))
+        Path(args.rows).write_text(json.dumps(stamped({"config": result["config"], "rows": rows})))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(stamped(result), indent=2))
