@@ -41,6 +41,8 @@ declare -A TESTS=(
   [grounding/train.py]="tests/grounding/test_train.py"
   [grounding/env.py]="tests/grounding/test_env.py"
   [grounding/lexicon.py]="tests/grounding/test_lexicon.py"
+  [grounding/spelling.py]="tests/grounding/test_spelling.py"
+  [grounding/ordinal.py]="tests/grounding/test_ordinal.py"
 )
 ORDER=(evaluate/metrics.py evaluate/runner.py sim/success.py lang/describe.py lang/tokenize.py
        data/shards.py perception/detection.py policy/primitives.py policy/losses.py grounding/*)

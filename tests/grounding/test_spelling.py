@@ -28,6 +28,8 @@ from langpolicy.lang.vocabulary import SYNONYM_CLASSES
         ("green", "nerge", False),
         ("square", "sqaure", True),
         ("square", "sqarue", False),  # two swaps
+        ("bowl", "bowls", True),  # a letter added at the end: the shorter is a prefix
+        ("abcd", "abdx", False),  # two replaced, where a swap test could be fooled
     ],
 )
 def test_one_edit_against_hand_counted_pairs(a: str, b: str, expected: bool) -> None:
@@ -46,8 +48,9 @@ def test_a_slip_from_one_known_word_is_read_as_it() -> None:
 
 
 def test_known_words_and_words_of_their_own_are_left() -> None:
-    sp = _speller({"green", "pink", "blue"}, words_of_their_own={"glue"})
+    sp = _speller({"green", "pink", "blue", "bowl", "bowls"}, words_of_their_own={"glue"})
     assert sp.reading("green") is None  # known
+    assert sp.reading("bowls") is None  # known, though one edit from the known "bowl"
     assert sp.reading("glue") is None  # one edit from "blue", but a word of its own
     assert sp.reading("blux") == "blue"  # the same edit, not a word: read
     assert sp.correct("grab the glue") == ("grab the glue", ())
@@ -66,11 +69,11 @@ def test_two_known_words_one_edit_away_are_not_guessed() -> None:
     assert _speller({"green"}).reading("gren") == "green"
 
 
-def test_an_empty_vocabulary_reads_nothing() -> None:
-    assert Speller((), lambda w: False).correct("grab the grene cup") == (
-        "grab the grene cup",
-        (),
-    )
+def test_an_empty_vocabulary_reads_nothing_and_asks_no_word_list() -> None:
+    def is_word(word: str) -> bool:
+        raise AssertionError("MiniLM's word list was consulted for an empty vocabulary")
+
+    assert Speller((), is_word).correct("grab the grene cup") == ("grab the grene cup", ())
 
 
 @pytest.fixture(scope="module")
