@@ -82,7 +82,7 @@ class SlotBelief:
     its cup-or-bowl reading is a guess, which `grounding.resolve.fit` does not hold
     against an object of either kind."""
     corrections: tuple[Correction, ...] = ()
-    """Typing slips read as known words before parsing ("gren" as "green",
+    """Typing slips read as known words before parsing ("grene" as "green",
     `grounding.spelling`); `text` stays as it was typed."""
     rank: int = 1
     """The place counted from the side the position slot names ("the second bowl from the

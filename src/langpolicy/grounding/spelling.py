@@ -1,8 +1,9 @@
-"""Typing slips read as the one known word they are a slip from: "grab the gren cup".
+"""Typing slips read as the one known word they are a slip from: "grab the grene cup".
 
 A misspelt word is outside the parser's vocabulary and MiniLM splits it into pieces that say
-little ("gren" -> "gr ##en"), so the parser reads no colour and the grounder asks which cup
-was meant. A person reads it as "green" because it is one keystroke from a word they expect.
+little ("grene" -> "gr ##ene"), so the parser reads no colour and the grounder asks which
+cup was meant. A person reads it as "green" because it is one keystroke from a word they
+expect ("gren" is one from "green" and one from "grey", and is not read).
 The rule here is that person's: a sentence word is replaced by a known word when
 
 - it is not in the parser's vocabulary (`Grounder.vocabulary`),
