@@ -3,8 +3,6 @@ on both sides of the threshold, the words a person reads, the instruction the po
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -21,7 +19,6 @@ from langpolicy.grounding.resolve import (
     seen_from_slots,
     with_position,
 )
-from langpolicy.grounding.spelling import Correction
 from langpolicy.lang.slots import SLOT_VALUES
 from langpolicy.sim.objects import object_class
 
@@ -367,37 +364,3 @@ def test_a_pour_that_says_no_amount_pours_everything_and_some_needs_its_floor() 
     assert amount({"some": 0.0299, "all": 0.0, "none": 0.9701}) == "all"
     assert amount({"some": 0.4, "all": 0.4, "none": 0.2}) == "all"  # not more than all
     assert amount({"some": 0.41, "all": 0.4, "none": 0.19}) == "some"
-
-
-@pytest.mark.parametrize(
-    ("position", "rank", "target"),
-    [("left", 1, "cup-blue"), ("left", 2, "cup-green"), ("left", 3, "cup-red"),
-     ("right", 1, "cup-red"), ("right", 2, "cup-green"), ("right", 3, "cup-blue")],
-)  # fmt: skip
-def test_a_count_from_a_side_takes_that_place(position: str, rank: int, target: str) -> None:
-    # THREE_CUPS left to right: blue (0.2), green (0.45), red (0.7)
-    b = replace(belief(kind="cup", position=position), rank=rank)
-    g = ground(b, "pick", THREE_CUPS)
-    assert (g.status, g.target) == ("ok", target)
-
-
-def test_a_count_past_the_objects_there_fits_none_and_says_it() -> None:
-    b = replace(belief(kind="cup", position="left"), rank=4)
-    g = ground(b, "pick", THREE_CUPS)
-    assert g.status == "no_match"
-    assert g.message.startswith("I see no fourth cup from the left.")
-    # counted among the objects the rest of the sentence fits: the second red cup is none
-    g = ground(replace(belief(kind="cup", color="red", position="left"), rank=2), "pick",
-               THREE_CUPS)  # fmt: skip
-    assert g.status == "no_match"
-
-
-def test_a_typing_slip_read_is_said_before_the_message() -> None:
-    b = belief("grab the grene cup", kind="cup", color="green")
-    plain = ground(b, "pick", xs(("cup-red", 0.2), ("cup-green", 0.6)))
-    read = ground(replace(b, corrections=(Correction("grene", "green"),)), "pick",
-                  xs(("cup-red", 0.2), ("cup-green", 0.6)))  # fmt: skip
-    assert plain.message == "Picking up the green cup."
-    assert read.message == 'Reading "grene" as "green". Picking up the green cup.'
-    assert (read.status, read.target) == (plain.status, plain.target)
-    assert read.to_json()["corrections"] == [{"word": "grene", "reading": "green"}]

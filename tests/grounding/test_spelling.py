@@ -2,13 +2,18 @@
 pairs on both sides; each condition of the rule on both sides with a hand-made vocabulary
 and word list (known, a word of its own, too short, two known words one edit away); through
 the shipped grounder, "grene" is read as green and the sentence keeps its typed text, while
-no word of the generator's and parser's word lists is ever rewritten."""
+no word of the generator's and parser's word lists is ever rewritten; the grounding's
+message and JSON say what was read."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
+from tests.grounding.test_resolve import belief, xs
 
 from langpolicy.grounding.parser import Grounder, load_grounder
+from langpolicy.grounding.resolve import ground
 from langpolicy.grounding.spelling import MIN_LENGTH, Correction, Speller, one_edit
 from langpolicy.lang import slot_words
 from langpolicy.lang.vocabulary import SYNONYM_CLASSES
@@ -99,3 +104,14 @@ def test_no_word_of_the_word_lists_is_rewritten(shipped: Grounder) -> None:
     words = sorted({w for p in phrases for w in p.split()})
     assert len(words) > 150
     assert {w: shipped.speller.reading(w) for w in words if shipped.speller.reading(w)} == {}
+
+
+def test_a_typing_slip_read_is_said_before_the_message() -> None:
+    b = belief("grab the grene cup", kind="cup", color="green")
+    plain = ground(b, "pick", xs(("cup-red", 0.2), ("cup-green", 0.6)))
+    read = ground(replace(b, corrections=(Correction("grene", "green"),)), "pick",
+                  xs(("cup-red", 0.2), ("cup-green", 0.6)))  # fmt: skip
+    assert plain.message == "Picking up the green cup."
+    assert read.message == 'Reading "grene" as "green". Picking up the green cup.'
+    assert (read.status, read.target) == (plain.status, plain.target)
+    assert read.to_json()["corrections"] == [{"word": "grene", "reading": "green"}]
