@@ -41,7 +41,7 @@ def test_one_edit_against_hand_counted_pairs(a: str, b: str, expected: bool) -> 
     assert one_edit(a, b) is expected and one_edit(b, a) is expected
 
 
-def _speller(vocabulary: set[str], words_of_their_own: set[str] = frozenset()) -> Speller:
+def _speller(vocabulary: set[str], words_of_their_own: frozenset[str] = frozenset()) -> Speller:
     return Speller(vocabulary, lambda w: w in words_of_their_own)
 
 
@@ -53,7 +53,7 @@ def test_a_slip_from_one_known_word_is_read_as_it() -> None:
 
 
 def test_known_words_and_words_of_their_own_are_left() -> None:
-    sp = _speller({"green", "pink", "blue", "bowl", "bowls"}, words_of_their_own={"glue"})
+    sp = _speller({"green", "pink", "blue", "bowl", "bowls"}, frozenset({"glue"}))
     assert sp.reading("green") is None  # known
     assert sp.reading("bowls") is None  # known, though one edit from the known "bowl"
     assert sp.reading("glue") is None  # one edit from "blue", but a word of its own
@@ -103,7 +103,8 @@ def test_no_word_of_the_word_lists_is_rewritten(shipped: Grounder) -> None:
     phrases += [p for ps in slot_words.VALIDATION_WORDS.values() for p in ps]
     words = sorted({w for p in phrases for w in p.split()})
     assert len(words) > 150
-    assert {w: shipped.speller.reading(w) for w in words if shipped.speller.reading(w)} == {}
+    readings = {w: shipped.speller.reading(w) for w in words}
+    assert {w: r for w, r in readings.items() if r is not None} == {}
 
 
 def test_a_typing_slip_read_is_said_before_the_message() -> None:

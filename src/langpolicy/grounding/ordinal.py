@@ -21,16 +21,15 @@ ORDINALS: Final[Mapping[str, int]] = MappingProxyType(
 )  # fmt: skip
 """Count words and the place they count to (a scene holds at most six objects)."""
 ORDINAL_NAMES: Final[Mapping[int, str]] = MappingProxyType(
-    {1: "first", 2: "second", 3: "third", 4: "fourth", 5: "fifth", 6: "sixth"}
+    {n: word for word, n in ORDINALS.items() if word.isalpha()}
 )
+"""The place -> its count word, for messages ("I see no third cup from the left")."""
+FRACTION_BEFORE: Final[frozenset[str]] = frozenset({"a", "an", "one", "two"})
+"""A count word after these is a share of the cup ("pour a third into ..."), not a place."""
 _COUNT: Final[re.Pattern[str]] = re.compile(
     r"(?<![\w])(" + "|".join(sorted(ORDINALS, key=len, reverse=True)) + r")(?![\w])",
     re.IGNORECASE,
 )
-
-
-FRACTION_BEFORE: Final[frozenset[str]] = frozenset({"a", "an", "one", "two"})
-"""A count word after these is a share of the cup ("pour a third into ..."), not a place."""
 
 
 def rank_said(text: str) -> int:
