@@ -17,10 +17,13 @@ the grounder:
   "except" unless `--training-words`) where excluding one value leaves one seen object of
   the kind; right when grounded "ok" to it;
 - object: "pick up the candle" / "pour some into the red tray", a thing that is neither a
-  cup nor a bowl (`lang.slot_words.OTHER_NOUNS`, its held-out nouns unless
-  `--training-words`; with `--validation` its validation nouns), half the time with the
-  colour of a seen object of the kind;
-  detected when grounded "no_match" (`object_detected`, apart from `no_match_detected`).
+  cup nor a bowl (the held-out things of `lang.noun_words.NOUN_KIND_HELDOUT`; with
+  `--validation` its validation things; `--training-words`: the corpus's own other nouns),
+  half the time with the colour of a seen object of the kind; detected when grounded
+  "no_match" (`object_detected`, apart from `no_match_detected`);
+- container: "grab the red demitasse" / "pour some into the small casserole", the task's
+  object in its minimal description with a held-out cup or bowl noun of the same lists
+  (not with `--training-words`); right when grounded "ok" to it (`container_right`).
 `ground_ms` times the detector's inference on the image + parsing + matching per
 sentence, on one thread (the render, and the simulator's truth that names the ids, are
 not timed).
@@ -31,8 +34,11 @@ Prints a table, writes benchmarks/results/grounding_eval.json, ends with `name: 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import re
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -42,9 +48,10 @@ import torch
 from langpolicy.evaluate.perception import make_perception
 from langpolicy.evaluate.runner import STREAM_EVAL_ORDER, generated_descriptions
 from langpolicy.grounding.parser import load_grounder
-from langpolicy.grounding.resolve import ground, seen_from_slots
+from langpolicy.grounding.resolve import canonical_instruction, ground, seen_from_slots
 from langpolicy.lang.describe import describe_ambiguous, describe_no_match
-from langpolicy.lang.slot_words import NEGATION, OTHER_NOUNS, POSITION_WORDS, VALIDATION_WORDS
+from langpolicy.lang.noun_words import NOUN_KIND_HELDOUT, NOUN_KIND_VALIDATION
+from langpolicy.lang.slot_words import NEGATION, OTHER_NOUNS, POSITION_WORDS
 from langpolicy.provenance import cpu_model, stamped
 from langpolicy.sim.env import TabletopEnv
 from langpolicy.sim.scene import sample_scene
@@ -134,15 +141,45 @@ def _object_cases(
     return cases
 
 
+def _container_cases(
+    scene: Any, slots: Any, nouns: Mapping[str, tuple[str, ...]], rng: np.random.Generator
+) -> list[dict[str, Any]]:
+    """ "grab the red demitasse", "pour some into the small casserole": the task's object in
+    its minimal description with a cup or bowl noun the parser never saw."""
+    seen = seen_from_slots(slots.ids, slots.features, slots.mask)
+    cases = []
+    for subtask, kind, target in (
+        ("pick", "cup", scene.task.cup),
+        ("pour", "bowl", scene.task.bowl),
+    ):
+        mine = [o for o in seen if o.cls.kind == kind]
+        there = [o for o in mine if o.id == target]
+        if not there:  # perception missed the object: nothing to describe it by
+            continue
+        q = scene.task.quantity if subtask == "pour" else None
+        noun = nouns[kind][int(rng.integers(len(nouns[kind])))]
+        text = re.sub(rf"\b{kind}\b", noun, canonical_instruction(subtask, there[0], mine, q))
+        cases.append({"case": "container", "subtask": subtask, "text": text, "expect": target})
+    return cases
+
+
 def run(
-    scenes: int, perception_name: str, heldout: bool, grounder_path: str | None, start: int
+    scenes: int,
+    perception_name: str,
+    heldout: bool,
+    grounder_path: str | None,
+    start: int,
+    noun_threshold: float | None = None,
 ) -> dict:
     grounder = load_grounder(grounder_path)
+    if noun_threshold is not None:  # 0: no unseen noun is refused, as before the classifier
+        grounder = grounder.with_nouns(
+            dataclasses.replace(grounder.nouns, threshold=noun_threshold)
+        )
     env = TabletopEnv(render_mode=None)
     # choosing on validation scenes uses the validation nouns, never the held-out ones
-    nouns = OTHER_NOUNS.heldout_words if heldout else OTHER_NOUNS.words
-    if start == VALIDATION_SEED_START and heldout:
-        nouns = VALIDATION_WORDS["other object"]
+    lists = NOUN_KIND_VALIDATION if start == VALIDATION_SEED_START else NOUN_KIND_HELDOUT
+    nouns = lists["thing"] if heldout else OTHER_NOUNS.words
     rows: list[dict[str, Any]] = []
     times: list[float] = []
     for seed in range(start, start + scenes):
@@ -157,7 +194,12 @@ def run(
         spatial = _spatial_cases(slots, heldout, np.random.default_rng([seed, 78]))
         negated = _negated_cases(slots, heldout, np.random.default_rng([seed, 79]))
         objects = _object_cases(slots, nouns, np.random.default_rng([seed, 80]))
-        for case in [*_cases(scene, heldout), *spatial, *negated, *objects]:
+        containers = (
+            _container_cases(scene, slots, lists, np.random.default_rng([seed, 81]))
+            if heldout
+            else []
+        )
+        for case in [*_cases(scene, heldout), *spatial, *negated, *objects, *containers]:
             t0 = time.perf_counter()
             if detector is not None:
                 detector.detect(image)
@@ -185,7 +227,8 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
     out: dict[str, Any] = {
         "n": {
             c: sum(r["case"] == c for r in rows)
-            for c in ("valid", "no_match", "ambiguous", "spatial", "negated", "object")
+            for c in ("valid", "no_match", "ambiguous", "spatial", "negated", "object",
+                      "container")
         },
         "no_match_detected": _detected(rows, "no_match"),
         "ambiguous_detected": _detected(rows, "ambiguous"),
@@ -200,10 +243,11 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
     out["spatial_right"] = _share(
         [r["status"] == "ok" and r["target"] == r["expect"] for r in spatial]
     )
-    negated = [r for r in rows if r["case"] == "negated"]
-    out["negated_right"] = _share(
-        [r["status"] == "ok" and r["target"] == r["expect"] for r in negated]
-    )
+    for case in ("negated", "container"):
+        chosen = [r for r in rows if r["case"] == case]
+        out[f"{case}_right"] = _share(
+            [r["status"] == "ok" and r["target"] == r["expect"] for r in chosen]
+        )
     for sub in ("pick", "pour"):
         for case in ("no_match", "ambiguous"):
             flags = [r["status"] == case for r in rows if r["case"] == case and r["subtask"] == sub]
@@ -217,7 +261,7 @@ def summarize(rows: list[dict[str, Any]], times: list[float]) -> dict[str, Any]:
 
 def _right(r: dict[str, Any]) -> bool:
     """For the error list: the case's object, and for a valid pour also its amount."""
-    if r["case"] in ("valid", "spatial", "negated"):
+    if r["case"] in ("valid", "spatial", "negated", "container"):
         amount = r["case"] != "valid" or r["subtask"] != "pour"
         amount = amount or r["quantity_read"] == r["quantity"]
         return r["status"] == "ok" and r["target"] == r["expect"] and amount
@@ -235,6 +279,13 @@ def main() -> None:
     parser.add_argument(
         "--validation", action="store_true", help="validation scenes (from 900,000): choosing"
     )
+    parser.add_argument(
+        "--noun-threshold",
+        type=float,
+        default=None,
+        help="P(container) below which an unseen noun is refused (default: the shipped one; "
+        "0: never, as before grounding.noun_kind)",
+    )
     parser.add_argument("--out", default="benchmarks/results/grounding_eval.json")
     parser.add_argument(
         "--rows", default=None, help="also write every sentence's grounding here (JSON)"
@@ -243,18 +294,19 @@ def main() -> None:
     start = VALIDATION_SEED_START if args.validation else TEST_SEED_START
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    result = run(args.scenes, args.perception, not args.training_words, args.grounder, start)
+    result = run(args.scenes, args.perception, not args.training_words, args.grounder, start,
+                 args.noun_threshold)  # fmt: skip
     result["config"] = {**vars(args), "cpu": cpu_model(), "torch_threads": 1,
                         "wall_s": round(time.perf_counter() - t0, 1)}  # fmt: skip
     keys = ("no_match_detected", "ambiguous_detected", "object_detected", "false_refusal",
             "valid_right", "quantity_right", "spatial_right", "negated_right",
-            "ground_ms")  # fmt: skip
+            "container_right", "ground_ms")  # fmt: skip
     print(f"{'split':<10}{'n valid':>8}{'n no-match':>11}{'n ambig.':>9}{'n spatial':>10}"
-          f"{'n negated':>10}{'n object':>9}")  # fmt: skip
+          f"{'n negated':>10}{'n object':>9}{'n container':>12}")  # fmt: skip
     n = result["n"]
     print(f"{'held-out' if not args.training_words else 'training':<10}"
           f"{n['valid']:>8}{n['no_match']:>11}{n['ambiguous']:>9}{n['spatial']:>10}"
-          f"{n['negated']:>10}{n['object']:>9}")  # fmt: skip
+          f"{n['negated']:>10}{n['object']:>9}{n['container']:>12}")  # fmt: skip
     for sub in ("pick", "pour"):
         print(f"  {sub}: no-match {result[f'no_match_detected_{sub}']:.3f}, ambiguous "
               f"{result[f'ambiguous_detected_{sub}']:.3f}, false refusal "

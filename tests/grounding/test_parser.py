@@ -20,7 +20,6 @@ from langpolicy.grounding.parser import (
     ParserEnsemble,
     SlotBelief,
     SlotParser,
-    _word_at,
     load_grounder,
     save_grounder,
 )
@@ -97,28 +96,6 @@ def test_states_and_mask_of_the_wrong_shape_are_refused(
         return
     with pytest.raises(InvalidInputError, match=r"\(B, L, 384\) with mask \(B, L\)"):
         call()
-
-
-@pytest.mark.parametrize(
-    ("hot", "word"),
-    [(0, "[CLS]"), (1, "pour"), (2, "tureen"), (3, "tureen"), (4, "tureen"), (5, "bowl")],
-)
-def test_the_attended_word_is_the_whole_word_around_the_most_attended_piece(
-    hot: int, word: str
-) -> None:
-    tokens = ["[CLS]", "pour", "tu", "##re", "##en", "bowl"]
-    weights = np.full(8, 0.01)  # longer than the tokens: padding after them
-    weights[hot] = 0.9
-    assert _word_at(tokens, weights) == word
-
-
-def test_the_weights_of_padding_past_the_tokens_are_not_read() -> None:
-    weights = np.array([0.1, 0.2, 0.3, 0.9])  # the padding's weight is the largest
-    assert _word_at(["[CLS]", "red", "cup"], weights) == "cup"
-
-
-def test_a_word_piece_run_at_the_very_end_is_joined() -> None:
-    assert _word_at(["cup", "sal", "##mon"], np.array([0.0, 0.0, 1.0])) == "salmon"
 
 
 def test_slot_belief_value_and_json() -> None:

@@ -28,3 +28,13 @@ def test_a_layer_one_table_extends_with_layer_one_vectors() -> None:
     assert "maroon" in table.vocab and bool(mask[0, :4].all())
     maroon = table(torch.tensor([[table.index["maroon"]]]))[0, 0].numpy()
     np.testing.assert_allclose(maroon, minilm_word_vectors(["maroon"], layer=1)[0], atol=1e-5)
+
+
+def test_cached_word_vectors_equal_a_fresh_encoding_and_keep_the_order() -> None:
+    from langpolicy.lang.encoders import cached_word_vectors, minilm_word_vectors
+
+    words = ["cup", "vessel", "cup"]
+    first = cached_word_vectors(words, 6)
+    again = cached_word_vectors(list(reversed(words)), 6)
+    np.testing.assert_allclose(first, minilm_word_vectors(words, layer=6), atol=1e-5)
+    np.testing.assert_array_equal(again, first[::-1])

@@ -13,7 +13,8 @@ and when w* is a size or shape word of the parser's corpus (`lexicon_labels`) wi
 cos >= `MIN_COSINE`, the word says that value: "miniature" lies nearest "mini", "oval"
 nearest "round", "cubic" nearest "square". Any other nearest word (a verb, a quantity word,
 "carefully") leaves the parser's reading as it is. Colour words are read by the colour
-survey instead (`grounding.colors`), and nouns are left to the parser: on the validation
+survey instead (`grounding.colors`), and nouns to the noun classifier on MiniLM's last
+layer (`grounding.noun_kind`): on the validation
 words, nearest neighbours put the size and shape adjectives with their class in 5 of 6
 ("undersized" fell nearest a verb) but the nouns in 2 of 4 ("flask" beside the bowls,
 "pot" beside the cups); docs/grounding.md has the measurement.
@@ -27,7 +28,7 @@ from typing import Final
 
 import numpy as np
 
-from langpolicy.lang.encoders import minilm_word_vectors
+from langpolicy.lang.encoders import cached_word_vectors
 from langpolicy.lang.slot_words import PARSER_WORDS
 from langpolicy.lang.vocabulary import SHAPE_WORDS, SIZE_WORDS
 
@@ -107,18 +108,9 @@ class Lexicon:
         return out
 
 
-_CACHE: dict[str, np.ndarray] = {}
-"""Word -> its layer-1 vector; the vocabulary's 250 words and the unknown words met."""
-
-
 def _word_vectors(words: tuple[str, ...]) -> np.ndarray:
-    """(N, 384); words seen before come from the cache, the rest in one MiniLM batch."""
-    missing = [w for w in dict.fromkeys(words) if w not in _CACHE]
-    if missing:
-        vectors = minilm_word_vectors(missing, layer=LEXICON_LAYER)
-        for word, vec in zip(missing, vectors, strict=True):
-            _CACHE[word] = vec
-    return np.stack([_CACHE[w] for w in words])
+    """(N, 384) layer-1 vectors, cached per process."""
+    return cached_word_vectors(words, LEXICON_LAYER)
 
 
 def _unit(x: np.ndarray) -> np.ndarray:

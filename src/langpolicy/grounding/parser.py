@@ -29,13 +29,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Final
 
-import numpy as np
 import torch
 from torch import nn
 
 from langpolicy.errors import CheckpointError, InvalidInputError
+from langpolicy.grounding.attended import ARTICLES, attended_word, sentence_tokens
 from langpolicy.grounding.colors import tabletop_colors
 from langpolicy.grounding.lexicon import Lexicon, LexiconReading
+from langpolicy.grounding.noun_kind import NounKinds, default_noun_kinds
 from langpolicy.grounding.ordinal import rank_said
 from langpolicy.grounding.spelling import Correction, Speller
 from langpolicy.lang.encoders import MINILM_DIM, minilm_knows_word, minilm_token_states
@@ -81,6 +82,9 @@ class SlotBelief:
     """The word the kind slot attended to is outside the parser's vocabulary ("vessel"):
     its cup-or-bowl reading is a guess, which `grounding.resolve.fit` does not hold
     against an object of either kind."""
+    kind_word_container: float | None = None
+    """P(container) of an unknown kind word (`grounding.noun_kind`); below its threshold
+    the word names another thing and the kind slot reads "other"."""
     corrections: tuple[Correction, ...] = ()
     """Typing slips read as known words before parsing ("grene" as "green",
     `grounding.spelling`); `text` stays as it was typed."""
@@ -195,6 +199,7 @@ class Grounder:
         vocabulary: frozenset[str] = frozenset(),
         lexicon: Lexicon | None = None,
         speller: Speller | None = None,
+        nouns: NounKinds | None = None,
     ) -> None:
         self.net = net.eval()
         self.info = dict(info or {})
@@ -205,6 +210,19 @@ class Grounder:
         self.lexicon = lexicon if lexicon is not None else Lexicon(vocabulary)
         self.speller = speller if speller is not None else Speller(vocabulary, minilm_knows_word)
         """Typing slips, read as the one known word they are a slip from before parsing."""
+        self._nouns = nouns
+
+    def with_nouns(self, nouns: NounKinds) -> Grounder:
+        """The same grounder with another noun classifier (to measure one against another)."""
+        return Grounder(self.net, self.info, self.vocabulary, self.lexicon, self.speller, nouns)
+
+    @property
+    def nouns(self) -> NounKinds:
+        """Whether a kind word outside the vocabulary names a container
+        (`grounding.noun_kind`); the shipped classifier is fit on first use."""
+        if self._nouns is None:
+            self._nouns = default_noun_kinds()
+        return self._nouns
 
     def parse(self, text: str) -> SlotBelief:
         """Read one sentence. A sentence with no word the tokenizer keeps is refused."""
@@ -220,14 +238,23 @@ class Grounder:
         with torch.no_grad():
             logits, alpha = self.net(torch.from_numpy(states), torch.from_numpy(mask))
         probs = [torch.softmax(lg, dim=-1).numpy() for lg in logits]
-        tokens = _tokens(texts)
+        tokens = sentence_tokens(texts)
+        attended = [
+            {
+                k: attended_word(
+                    tokens[i], alpha[i, j].numpy(), ARTICLES if k == "kind" else frozenset()
+                )
+                for j, k in enumerate(SLOTS)
+            }
+            for i in range(len(texts))
+        ]
+        container = self._container_probabilities([w["kind"] for w in attended])
         out = []
-        for i, text in enumerate(texts):
+        for i, (text, words) in enumerate(zip(texts, attended, strict=True)):
             p = {
                 k: {v: float(probs[j][i, n]) for n, v in enumerate(SLOT_VALUES[k])}
                 for j, k in enumerate(SLOTS)
             }
-            words = {k: _word_at(tokens[i], alpha[i, j].numpy()) for j, k in enumerate(SLOTS)}
             seen_color = self._unknown_color(text)
             name, values = seen_color if seen_color else (None, ())
             if name is not None:
@@ -237,10 +264,32 @@ class Grounder:
             for r in readings:
                 p[r.slot] = {v: float(v == r.value) for v in SLOT_VALUES[r.slot]}
                 words[r.slot] = r.word
-            unknown_noun = bool(self.vocabulary) and words["kind"] not in self.vocabulary
+            unknown_noun = words["kind"] in container
+            q = container.get(words["kind"])
+            if q is not None and q < self.nouns.threshold:  # "the candle": another thing
+                p["kind"] = {v: float(v == "other") for v in SLOT_VALUES["kind"]}
+            if q is not None and name is None and words["color"] == words["kind"]:
+                # the colour slot read the unseen noun itself ("grab the stein": red 0.61);
+                # a noun is not its own colour, so the guess says no colour
+                p["color"] = {v: float(v == "none") for v in SLOT_VALUES["color"]}
             belief = SlotBelief(typed[i], p, words, name, values, tuple(readings), unknown_noun)
-            out.append(replace(belief, corrections=read[i][1], rank=rank_said(text)))
+            out.append(
+                replace(
+                    belief,
+                    kind_word_container=q,
+                    corrections=read[i][1],
+                    rank=rank_said(text),
+                )
+            )
         return out
+
+    def _container_probabilities(self, kind_words: Sequence[str]) -> dict[str, float]:
+        """Kind words outside the vocabulary -> P(container); known words are absent."""
+        unknown = [
+            w for w in dict.fromkeys(kind_words) if self.vocabulary and w not in self.vocabulary
+        ]
+        q = self.nouns.container_probability(unknown) if unknown else []
+        return {w: float(v) for w, v in zip(unknown, q, strict=True)}
 
     def _unknown_features(self, text: str, color_name: str | None) -> list[LexiconReading]:
         """Size and shape said by words outside the vocabulary (not the colour name), the
@@ -272,26 +321,6 @@ class Grounder:
                 if values is not None:
                     return name, values
         return None
-
-
-def _tokens(texts: Sequence[str]) -> list[list[str]]:
-    from langpolicy.lang.encoders import _minilm
-
-    tokenizer, _ = _minilm()
-    enc = tokenizer(list(texts), padding=True, truncation=True, max_length=64)
-    return [tokenizer.convert_ids_to_tokens(ids) for ids in enc["input_ids"]]
-
-
-def _word_at(tokens: list[str], weights: np.ndarray) -> str:
-    """The whole word (word pieces joined) around the most attended token."""
-    j = int(np.argmax(weights[: len(tokens)]))
-    start = j
-    while start > 0 and tokens[start].startswith("##"):
-        start -= 1
-    end = j + 1
-    while end < len(tokens) and tokens[end].startswith("##"):
-        end += 1
-    return "".join(t.removeprefix("##") for t in tokens[start:end])
 
 
 def save_grounder(

@@ -96,6 +96,22 @@ def minilm_word_vectors(words: Sequence[str], batch_size: int = 256, layer: int 
     return out
 
 
+_WORD_CACHE: dict[tuple[int, str], np.ndarray] = {}
+"""(layer, word) -> its vector: the known words a reader compares with, and the unknown
+words met, each computed once a process."""
+
+
+def cached_word_vectors(words: Sequence[str], layer: int) -> np.ndarray:
+    """`minilm_word_vectors` with a per-process cache: words seen before are not encoded
+    again, the rest go through MiniLM in one batch. (N,) words -> (N, 384)."""
+    missing = [w for w in dict.fromkeys(words) if (layer, w) not in _WORD_CACHE]
+    if missing:
+        vectors = minilm_word_vectors(missing, layer=layer)
+        for word, vec in zip(missing, vectors, strict=True):
+            _WORD_CACHE[(layer, word)] = vec
+    return np.stack([_WORD_CACHE[(layer, w)] for w in words])
+
+
 def minilm_knows_word(word: str) -> bool:
     """Whether MiniLM's WordPiece vocabulary holds `word` (lower-cased) as one whole token: a
     word of its own, not a typing slip (`grounding.spelling`)."""
