@@ -80,3 +80,21 @@ def test_another_grounder_file_is_used_and_a_missing_one_is_named(
     missing = tmp_path / "nope.safetensors"
     assert main([*argv, "--grounder", str(missing)]) == 2
     assert str(missing) in capsys.readouterr().err
+
+
+def test_a_sentence_for_the_whole_task_is_read_for_the_sub_task_asked(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    text = "pick up the red cup and pour some into the small round pink bowl"
+    got = {}
+    for subtask in ("pick", "pour"):
+        argv = ["ground", "--seed", str(SEED), "--subtask", subtask, text]
+        assert main([*argv, "--perception", "oracle", "--no-attention"]) == 0
+        got[subtask] = json.loads(capsys.readouterr().out)
+    assert (got["pick"]["status"], got["pick"]["target"]) == ("ok", "cup-red")
+    assert (got["pour"]["status"], got["pour"]["target"]) == ("ok", "bowl-small-round-pink")
+    assert got["pour"]["quantity"] == "some"
+    # a sentence of one sub-task is read whole: the pick of a pour sentence is refused
+    argv = ["ground", "--seed", str(SEED), "--subtask", "pick", "pour some into the red bowl"]
+    assert main([*argv, "--perception", "oracle", "--no-attention"]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == "no_match"

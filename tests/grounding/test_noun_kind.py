@@ -33,6 +33,8 @@ VECTORS = {
     "t3": (-0.6, -0.8),
     "t4": (-0.6, 0.8),
     "up": (0.0, 1.0),
+    "odd_thing": (0.96, 0.28),  # labelled a thing, among the containers
+    "odd_cup": (-0.96, -0.28),  # labelled a container, among the things
 }
 
 
@@ -70,6 +72,16 @@ def test_the_threshold_on_both_sides() -> None:
     assert above.names_a_thing(["up"]).tolist() == [True]
     assert below.names_a_thing(["up"]).tolist() == [False]
     assert kinds.container_probability([]).shape == (0,)
+
+
+def test_a_word_fit_on_keeps_its_label_over_the_lines_reading() -> None:
+    containers, things = ["c1", "c2", "c3", "odd_cup"], ["t1", "t2", "t3", "odd_thing"]
+    kinds = NounKinds.fit(containers, things, embed=embed, c=0.5, threshold=0.5)
+    p = kinds.container_probability(["odd_thing", "odd_cup"])
+    assert p[0] > 0.5 > p[1]  # the line cannot fit the two outliers
+    assert kinds.names_a_thing(["odd_thing", "odd_cup"]).tolist() == [True, False]
+    # words it was not fit on are read by the line alone
+    assert kinds.names_a_thing(["c1", "t1"]).tolist() == [False, True]
 
 
 def test_bad_examples_are_refused_by_name() -> None:

@@ -13,6 +13,7 @@ import numpy as np
 from langpolicy.errors import InvalidInputError, unknown
 from langpolicy.evaluate.perception import make_perception
 from langpolicy.evaluate.runner import STREAM_EVAL_ORDER
+from langpolicy.grounding.compound import split_task
 from langpolicy.grounding.parser import Grounder, load_grounder
 from langpolicy.grounding.resolve import Grounding, ground, seen_from_slots
 from langpolicy.lang.slots import SUBTASKS
@@ -66,7 +67,7 @@ class GroundService:
         )
         slots = perception.candidates(self.env, self.env.render(), "")
         seen = seen_from_slots(slots.ids, slots.features, slots.mask)
-        grounding = ground(self.grounder.parse(query.text), query.subtask, seen)
+        grounding = ground(self.grounder.parse(self.clause(query)), query.subtask, seen)
         attention: dict[str, float] = {}
         if self.policy is not None and slots.mask.any():
             text = grounding.instruction or query.text
@@ -75,6 +76,15 @@ class GroundService:
                 i: float(a) for i, a, m in zip(slots.ids, attn, slots.mask, strict=True) if m
             }
         return grounding, attention
+
+    def clause(self, query: GroundQuery) -> str:
+        """The words for the query's sub-task: a sentence that says the whole task ("pick
+        up the red cup and pour it into the yellow bowl") gives its pick or its pour clause,
+        as `run` reads it (`grounding.compound.split_task`); any other sentence is itself."""
+        split = split_task(query.text, self.grounder)
+        if split is None:
+            return query.text
+        return split.pick if query.subtask == "pick" else split.pour
 
     def ground_json(self, query: GroundQuery) -> dict[str, Any]:
         grounding, attention = self.ground(query)

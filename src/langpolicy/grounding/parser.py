@@ -266,7 +266,7 @@ class Grounder:
                 words[r.slot] = r.word
             unknown_noun = words["kind"] in container
             q = container.get(words["kind"])
-            if q is not None and q < self.nouns.threshold:  # "the candle": another thing
+            if q is not None and self.nouns.names_a_thing([words["kind"]])[0]:  # "the candle"
                 p["kind"] = {v: float(v == "other") for v in SLOT_VALUES["kind"]}
             if q is not None and name is None and words["color"] == words["kind"]:
                 # the colour slot read the unseen noun itself ("grab the stein": red 0.61);
