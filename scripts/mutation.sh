@@ -43,6 +43,8 @@ declare -A TESTS=(
   [grounding/lexicon.py]="tests/grounding/test_lexicon.py"
   [grounding/spelling.py]="tests/grounding/test_spelling.py"
   [grounding/ordinal.py]="tests/grounding/test_ordinal.py"
+  [grounding/noun_kind.py]="tests/grounding/test_noun_kind.py"
+  [grounding/attended.py]="tests/grounding/test_attended.py"
 )
 ORDER=(evaluate/metrics.py evaluate/runner.py sim/success.py lang/describe.py lang/tokenize.py
        data/shards.py perception/detection.py policy/primitives.py policy/losses.py grounding/*)

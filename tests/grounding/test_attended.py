@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from langpolicy.grounding.attended import ARTICLES, attended_word
+from langpolicy.grounding.attended import ARTICLES, attended_word, sentence_tokens
 
 
 @pytest.mark.parametrize(
@@ -42,3 +42,20 @@ def test_an_article_is_passed_over_for_the_next_most_attended_word() -> None:
 
 def test_only_articles_leave_the_most_attended_one() -> None:
     assert attended_word(["the", "a"], np.array([0.2, 0.8]), ARTICLES) == "a"
+
+
+def test_a_word_piece_run_starting_the_sentence_is_joined_from_its_first_piece() -> None:
+    assert attended_word(["sal", "##mon", "cup"], np.array([0.0, 1.0, 0.0])) == "salmon"
+    # a piece with nothing before it stays itself, never wrapping round to the end
+    assert attended_word(["##mon", "cup"], np.array([1.0, 0.0])) == "mon"
+
+
+def test_sentence_tokens_are_minilms_pieces_padded_to_the_longest() -> None:
+    short, long = sentence_tokens(["grab it", "pick up the teacup"])
+    assert short[0] == long[0] == "[CLS]"
+    assert len(short) == len(long)
+    assert short[short.index("[SEP]") + 1 :] == ["[PAD]"] * (
+        len(long) - len(short[: short.index("[SEP]") + 1])
+    )
+    words = long[1 : long.index("[SEP]")]
+    assert "".join(w.removeprefix("##") for w in words) == "pickuptheteacup"

@@ -10,7 +10,7 @@ import pytest
 from tests.grounding.test_resolve import belief, seen
 
 from langpolicy.grounding.parser import SlotBelief
-from langpolicy.grounding.resolve import fit, ground
+from langpolicy.grounding.resolve import excluded, fit, ground
 from langpolicy.sim.objects import object_class
 
 
@@ -27,6 +27,18 @@ def test_a_half_read_negation_weighs_both_readings() -> None:
     assert fit(b, object_class("cup-green")) == pytest.approx(0.6)
     sure = belief(kind="cup", color={"green": 0.8, "none": 0.2}, negated="color")
     assert fit(sure, object_class("cup-green")) == pytest.approx(0.2)
+
+
+def test_a_not_split_between_two_features_is_decided_by_the_one_above_half() -> None:
+    # "the blue bowl that is not round": the parser spread its "not" over shape and colour
+    split = {"shape": 0.64, "color": 0.22, "none": 0.14}
+    b = belief(kind="bowl", color="blue", shape="round", negated=split)
+    assert fit(b, object_class("bowl-large-square-blue")) == pytest.approx(1.0)
+    assert fit(b, object_class("bowl-large-round-blue")) == pytest.approx(0.0)
+    assert excluded(split) == {"shape": 1.0, "color": 0.0, "none": 0.0}
+    # at half, or leaning to no negation, the belief is weighed as it is (the test above)
+    for kept in ({"shape": 0.5, "color": 0.3, "none": 0.2}, {"none": 0.6, "shape": 0.4}):
+        assert excluded(kept) == kept
 
 
 def test_the_other_cup_of_two_is_taken() -> None:

@@ -72,6 +72,19 @@ def test_the_threshold_on_both_sides() -> None:
     assert above.names_a_thing(["up"]).tolist() == [True]
     assert below.names_a_thing(["up"]).tolist() == [False]
     assert kinds.container_probability([]).shape == (0,)
+    at = NounKinds(kinds.weights, kinds.bias, p_up, embed)  # exactly at the threshold: kept
+    assert at.names_a_thing(["up"]).tolist() == [False]
+
+
+def test_word_vectors_are_read_by_direction_not_length() -> None:
+    kinds = NounKinds.fit(["c1", "c2", "c3"], ["t1", "t2", "t3"], embed=embed)
+    halved = NounKinds(kinds.weights, kinds.bias, kinds.threshold, lambda ws: 0.5 * embed(ws))
+    words = ["c1", "t2", "up"]
+    np.testing.assert_allclose(
+        halved.container_probability(words), kinds.container_probability(words)
+    )
+    refit = NounKinds.fit(["c1", "c2", "c3"], ["t1", "t2", "t3"], embed=lambda ws: 3 * embed(ws))
+    np.testing.assert_allclose(refit.weights, kinds.weights, atol=1e-8)
 
 
 def test_a_word_fit_on_keeps_its_label_over_the_lines_reading() -> None:

@@ -24,7 +24,7 @@ Where an object stands ("the cup on the left") is relative to the others the sen
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Final
 
@@ -139,19 +139,32 @@ def seen_from_slots(ids: Sequence[str], features: np.ndarray, mask: np.ndarray) 
     ]
 
 
+def excluded(negated: Mapping[str, float]) -> Mapping[str, float]:
+    """P(negated = f), decided when one feature has P > 0.5: {f: 1, others: 0}; a belief
+    split evenly or leaning to "none" is kept as it is."""
+    f = max(negated, key=lambda v: negated[v])
+    if f == "none" or negated[f] <= 0.5:
+        return negated
+    return {v: float(v == f) for v in negated}
+
+
 def fit(belief: SlotBelief, cls: ObjectClass) -> float:
     """The probability that every slot of `belief` agrees with an object of class `cls`.
     A feature the sentence excludes (P(negated = f) = n) agrees when the object does not
     have the value named:
 
         agree_f(o) = (1 - n) P(f in {f(o), none}) + n (1 - P(f = f(o)))
+
+    When the parser gives one excluded feature more than half its belief, n is that
+    feature's alone (`excluded`): "the blue bowl that is not round" split its "not" 0.64 /
+    0.22 between shape and colour, and the product then fitted no bowl.
     """
     p = belief.probs
     if belief.kind_word_unknown:  # a noun never seen: only "another object" disagrees
         total = 1.0 - p["kind"]["other"]
     else:
         total = p["kind"][cls.kind] + p["kind"]["none"]
-    negated = p["negated"]
+    negated = excluded(p["negated"])
     for f in FEATURES:
         value = cls.features()[f]
         if f == "color" and belief.color_values:  # a colour word read by the survey
