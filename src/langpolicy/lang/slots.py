@@ -123,6 +123,12 @@ EXTRA_POUR_ALL: Final[tuple[Template, ...]] = tuple(
         "{verb} into {bowl_phrase} and keep none",
         "{verb} into {bowl_phrase} and do not keep any",
         "{verb} into {bowl_phrase} and don't leave any behind",
+        "{verb} it completely into {bowl_phrase}",
+        "{verb} it fully into {bowl_phrase}",
+        "{verb} the {cup_noun} out completely into {bowl_phrase}",
+        "{verb} the contents entirely into {bowl_phrase}",
+        "{verb} into {bowl_phrase} completely",
+        "fully empty the {cup_noun} into {bowl_phrase}",
     )
 )
 """Structures whose words say "all" by themselves ("empty the cup"), the last five in a
