@@ -173,8 +173,9 @@ def run(
 ) -> dict:
     grounder = load_grounder(grounder_path)
     if noun_threshold is not None:  # 0: no unseen noun is refused, as before the classifier
+        labels = grounder.nouns.labels if noun_threshold > 0 else {}
         grounder = grounder.with_nouns(
-            dataclasses.replace(grounder.nouns, threshold=noun_threshold)
+            dataclasses.replace(grounder.nouns, threshold=noun_threshold, labels=labels)
         )
     env = TabletopEnv(render_mode=None)
     # choosing on validation scenes uses the validation nouns, never the held-out ones

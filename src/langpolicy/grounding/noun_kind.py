@@ -18,7 +18,7 @@ its other nouns and `THING_EXAMPLES` (y = -1); s_i weighs each class to half the
 word with P(container) < `THRESHOLD` names something that is neither, and the sentence is
 refused ("I can only pick up a cup, not a candle"); above it the word keeps the unseen-noun
 rule of `grounding.resolve.fit` (either kind, the sub-task decides). The fit is
-deterministic (L-BFGS from zero) and takes milliseconds once the 120 words are encoded.
+deterministic (L-BFGS from zero) and takes milliseconds once the 105 words are encoded.
 """
 
 from __future__ import annotations
@@ -109,17 +109,29 @@ class NounKinds:
             return np.zeros(0)
         return _sigmoid(_unit(self.embed(words)).astype(np.float64) @ self.weights + self.bias)
 
+    def read(self, words: Sequence[str]) -> list[NounReading]:
+        """Each word's P(container) and whether it names something that is neither a cup
+        nor a bowl; a word the classifier was fit on keeps its label."""
+        p = self.container_probability(words)
+        return [
+            NounReading(w, float(q), not self.labels[w] if w in self.labels else q < self.threshold)
+            for w, q in zip(words, p, strict=True)
+        ]
+
     def names_a_thing(self, words: Sequence[str]) -> np.ndarray:
-        """(N,) bool: the word names something that is neither a cup nor a bowl; a word the
-        classifier was fit on keeps its label."""
-        read = self.container_probability(words) < self.threshold
-        return np.array(
-            [
-                not self.labels[w] if w in self.labels else r
-                for w, r in zip(words, read, strict=True)
-            ],
-            dtype=bool,
-        )
+        """(N,) bool: `read`'s verdict for each word."""
+        return np.array([r.thing for r in self.read(words)], dtype=bool)
+
+
+@dataclass(frozen=True)
+class NounReading:
+    """One word as the classifier reads it."""
+
+    word: str
+    container: float
+    """P(container | word)."""
+    thing: bool
+    """The word names something that is neither a cup nor a bowl."""
 
 
 def _sigmoid(z: np.ndarray) -> np.ndarray:

@@ -36,7 +36,7 @@ from langpolicy.errors import CheckpointError, InvalidInputError
 from langpolicy.grounding.attended import ARTICLES, attended_word, sentence_tokens
 from langpolicy.grounding.colors import tabletop_colors
 from langpolicy.grounding.lexicon import Lexicon, LexiconReading
-from langpolicy.grounding.noun_kind import NounKinds, default_noun_kinds
+from langpolicy.grounding.noun_kind import NounKinds, NounReading, default_noun_kinds
 from langpolicy.grounding.ordinal import rank_said
 from langpolicy.grounding.spelling import Correction, Speller
 from langpolicy.lang.encoders import MINILM_DIM, minilm_knows_word, minilm_token_states
@@ -248,7 +248,7 @@ class Grounder:
             }
             for i in range(len(texts))
         ]
-        container = self._container_probabilities([w["kind"] for w in attended])
+        nouns = self._unknown_nouns([w["kind"] for w in attended])
         out = []
         for i, (text, words) in enumerate(zip(texts, attended, strict=True)):
             p = {
@@ -264,32 +264,30 @@ class Grounder:
             for r in readings:
                 p[r.slot] = {v: float(v == r.value) for v in SLOT_VALUES[r.slot]}
                 words[r.slot] = r.word
-            unknown_noun = words["kind"] in container
-            q = container.get(words["kind"])
-            if q is not None and self.nouns.names_a_thing([words["kind"]])[0]:  # "the candle"
+            noun = nouns.get(words["kind"])  # None: a word the parser knows
+            if noun is not None and noun.thing:  # "the candle"
                 p["kind"] = {v: float(v == "other") for v in SLOT_VALUES["kind"]}
-            if q is not None and name is None and words["color"] == words["kind"]:
+            if noun is not None and name is None and words["color"] == words["kind"]:
                 # the colour slot read the unseen noun itself ("grab the stein": red 0.61);
                 # a noun is not its own colour, so the guess says no colour
                 p["color"] = {v: float(v == "none") for v in SLOT_VALUES["color"]}
-            belief = SlotBelief(typed[i], p, words, name, values, tuple(readings), unknown_noun)
+            belief = SlotBelief(typed[i], p, words, name, values, tuple(readings), noun is not None)
             out.append(
                 replace(
                     belief,
-                    kind_word_container=q,
+                    kind_word_container=None if noun is None else noun.container,
                     corrections=read[i][1],
                     rank=rank_said(text),
                 )
             )
         return out
 
-    def _container_probabilities(self, kind_words: Sequence[str]) -> dict[str, float]:
-        """Kind words outside the vocabulary -> P(container); known words are absent."""
+    def _unknown_nouns(self, kind_words: Sequence[str]) -> dict[str, NounReading]:
+        """Kind words outside the vocabulary, as the noun classifier reads them."""
         unknown = [
             w for w in dict.fromkeys(kind_words) if self.vocabulary and w not in self.vocabulary
         ]
-        q = self.nouns.container_probability(unknown) if unknown else []
-        return {w: float(v) for w, v in zip(unknown, q, strict=True)}
+        return {r.word: r for r in self.nouns.read(unknown)} if unknown else {}
 
     def _unknown_features(self, text: str, color_name: str | None) -> list[LexiconReading]:
         """Size and shape said by words outside the vocabulary (not the colour name), the
