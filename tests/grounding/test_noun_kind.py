@@ -69,11 +69,11 @@ def test_the_threshold_on_both_sides() -> None:
     p_up = float(kinds.container_probability(["up"])[0])
     above = NounKinds(kinds.weights, kinds.bias, p_up + 1e-3, embed)
     below = NounKinds(kinds.weights, kinds.bias, p_up - 1e-3, embed)
-    assert above.names_a_thing(["up"]).tolist() == [True]
-    assert below.names_a_thing(["up"]).tolist() == [False]
+    assert [r.thing for r in above.read(["up"])] == [True]
+    assert [r.thing for r in below.read(["up"])] == [False]
     assert kinds.container_probability([]).shape == (0,)
     at = NounKinds(kinds.weights, kinds.bias, p_up, embed)  # exactly at the threshold: kept
-    assert at.names_a_thing(["up"]).tolist() == [False]
+    assert [r.thing for r in at.read(["up"])] == [False]
 
 
 def test_word_vectors_are_read_by_direction_not_length() -> None:
@@ -92,9 +92,9 @@ def test_a_word_fit_on_keeps_its_label_over_the_lines_reading() -> None:
     kinds = NounKinds.fit(containers, things, embed=embed, c=0.5, threshold=0.5)
     p = kinds.container_probability(["odd_thing", "odd_cup"])
     assert p[0] > 0.5 > p[1]  # the line cannot fit the two outliers
-    assert kinds.names_a_thing(["odd_thing", "odd_cup"]).tolist() == [True, False]
+    assert [r.thing for r in kinds.read(["odd_thing", "odd_cup"])] == [True, False]
     # words it was not fit on are read by the line alone
-    assert kinds.names_a_thing(["c1", "t1"]).tolist() == [False, True]
+    assert [r.thing for r in kinds.read(["c1", "t1"])] == [False, True]
 
 
 def test_bad_examples_are_refused_by_name() -> None:

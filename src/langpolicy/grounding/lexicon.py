@@ -28,7 +28,7 @@ from typing import Final
 
 import numpy as np
 
-from langpolicy.lang.encoders import cached_word_vectors
+from langpolicy.lang.encoders import cached_word_vectors, unit_rows
 from langpolicy.lang.slot_words import PARSER_WORDS
 from langpolicy.lang.vocabulary import SHAPE_WORDS, SIZE_WORDS
 
@@ -88,7 +88,7 @@ class Lexicon:
     def _known(self) -> np.ndarray:
         """(V, 384) unit vectors of the vocabulary, computed on first use."""
         if self._vectors is None:
-            self._vectors = _unit(self.embed(self.words))
+            self._vectors = unit_rows(self.embed(self.words))
         return self._vectors
 
     def read(self, words: Sequence[str]) -> list[LexiconReading]:
@@ -96,7 +96,7 @@ class Lexicon:
         size or shape; in the order given."""
         if not words or not self.labels:
             return []
-        unknown = _unit(self.embed(tuple(words)))
+        unknown = unit_rows(self.embed(tuple(words)))
         cos = unknown @ self._known().T  # (N, V)
         out = []
         for i, word in enumerate(words):
@@ -111,7 +111,3 @@ class Lexicon:
 def _word_vectors(words: tuple[str, ...]) -> np.ndarray:
     """(N, 384) layer-1 vectors, cached per process."""
     return cached_word_vectors(words, LEXICON_LAYER)
-
-
-def _unit(x: np.ndarray) -> np.ndarray:
-    return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)

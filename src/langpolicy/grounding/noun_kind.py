@@ -32,7 +32,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from langpolicy.errors import InvalidInputError
-from langpolicy.lang.encoders import cached_word_vectors
+from langpolicy.lang.encoders import cached_word_vectors, unit_rows
 from langpolicy.lang.noun_words import CONTAINER_EXAMPLES, THING_EXAMPLES
 from langpolicy.lang.slot_words import OTHER_NOUNS, PARSER_WORDS
 from langpolicy.lang.vocabulary import BOWL_NOUNS, CUP_NOUNS
@@ -54,10 +54,6 @@ Embed = Callable[[Sequence[str]], np.ndarray]
 
 def _layer_vectors(words: Sequence[str]) -> np.ndarray:
     return cached_word_vectors(words, NOUN_LAYER)
-
-
-def _unit(x: np.ndarray) -> np.ndarray:
-    return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
 
 
 @dataclass(frozen=True)
@@ -88,7 +84,7 @@ class NounKinds:
         both = set(containers) & set(things)
         if both:
             raise InvalidInputError(f"words labelled both ways: {sorted(both)}")
-        x = _unit(embed([*containers, *things])).astype(np.float64)  # (N, D)
+        x = unit_rows(embed([*containers, *things])).astype(np.float64)  # (N, D)
         y = np.r_[np.ones(len(containers)), -np.ones(len(things))]
         s = np.where(y > 0, len(y) / (2 * len(containers)), len(y) / (2 * len(things)))
 
@@ -107,7 +103,7 @@ class NounKinds:
         """(N,) P(container) of each word."""
         if not words:
             return np.zeros(0)
-        return _sigmoid(_unit(self.embed(words)).astype(np.float64) @ self.weights + self.bias)
+        return _sigmoid(unit_rows(self.embed(words)).astype(np.float64) @ self.weights + self.bias)
 
     def read(self, words: Sequence[str]) -> list[NounReading]:
         """Each word's P(container) and whether it names something that is neither a cup
@@ -117,10 +113,6 @@ class NounKinds:
             NounReading(w, float(q), not self.labels[w] if w in self.labels else q < self.threshold)
             for w, q in zip(words, p, strict=True)
         ]
-
-    def names_a_thing(self, words: Sequence[str]) -> np.ndarray:
-        """(N,) bool: `read`'s verdict for each word."""
-        return np.array([r.thing for r in self.read(words)], dtype=bool)
 
 
 @dataclass(frozen=True)

@@ -284,9 +284,9 @@ class Grounder:
 
     def _unknown_nouns(self, kind_words: Sequence[str]) -> dict[str, NounReading]:
         """Kind words outside the vocabulary, as the noun classifier reads them."""
-        unknown = [
-            w for w in dict.fromkeys(kind_words) if self.vocabulary and w not in self.vocabulary
-        ]
+        if not self.vocabulary:  # a grounder without its word list knows no word unseen
+            return {}
+        unknown = [w for w in dict.fromkeys(kind_words) if w not in self.vocabulary]
         return {r.word: r for r in self.nouns.read(unknown)} if unknown else {}
 
     def _unknown_features(self, text: str, color_name: str | None) -> list[LexiconReading]:

@@ -112,6 +112,12 @@ def cached_word_vectors(words: Sequence[str], layer: int) -> np.ndarray:
     return np.stack([_WORD_CACHE[(layer, w)] for w in words])
 
 
+def unit_rows(x: np.ndarray) -> np.ndarray:
+    """Each row of (N, D) scaled to length 1 (a zero row stays zero): the word readers
+    compare directions, not lengths."""
+    return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+
+
 def minilm_knows_word(word: str) -> bool:
     """Whether MiniLM's WordPiece vocabulary holds `word` (lower-cased) as one whole token: a
     word of its own, not a typing slip (`grounding.spelling`)."""
